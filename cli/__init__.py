@@ -1,0 +1,1 @@
+"""The ``pgv`` command line: a thin typer app; each command maps its options onto one core call."""

@@ -1,0 +1,1 @@
+"""Everything pgv reads and writes: video, CSV schemas, the run manifest, figures and overlay video."""
