@@ -1,0 +1,98 @@
+"""``pgv analyze VIDEO...``: run the method on each video and write one run folder per video (SPEC §8, §11)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from cli import options as o
+from cli.config import load_config, resolve
+from cli.progress import Progress
+from cli.signals import terminate_as_interrupt
+from pgv.errors import Interrupted, PgvError, UsageError
+from reports.run import RunResult, analyze_video, default_run_dir
+
+__all__ = ["analyze"]
+
+
+def _run_dirs(videos: list[Path], out: Path | None) -> list[Path]:
+    if len(videos) == 1:
+        return [out if out is not None else default_run_dir(videos[0])]
+    stems = [v.stem for v in videos]
+    dupes = sorted({s for s in stems if stems.count(s) > 1})
+    if dupes:
+        raise UsageError(f"several videos share the name {dupes[0]!r}; analyze them separately or use pgv batch")
+    root = out if out is not None else default_run_dir(videos[0]).parent
+    return [root / s for s in stems]
+
+
+def analyze(
+    videos: Annotated[list[Path], typer.Argument(help="Video file(s) to analyze.", show_default=False)],
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", "-o", help="Run folder; with several videos, the folder that gets one run folder "
+                     "per video. [default: pgv-runs/<video stem>/]"),
+    ] = None,
+    config: o.Config = None,
+    foas: o.Foas = None,
+    rule: o.Rule = None,
+    task: o.Task = None,
+    depth: o.Depth = None,
+    hfov: o.Hfov = None,
+    focal: o.Focal = None,
+    segments: o.Segments = None,
+    scales: o.Scales = None,
+    growth: o.Growth = None,
+    stride: o.Stride = None,
+    start: o.Start = None,
+    end: o.End = None,
+    kp: o.Kp = None,
+    kd: o.Kd = None,
+    overlay: o.Overlay = None,
+    force: o.Force = False,
+    as_json: o.Json = False,
+    quiet: o.Quiet = False,
+) -> int:
+    """Analyze dive videos: attention, FOA tracking, hull classification, servo; one run folder per video."""
+    given = {
+        "foas": foas, "rule": rule, "task": task, "depth": depth, "hfov": hfov, "focal": focal,
+        "segments": segments, "scales": scales, "growth": growth, "stride": stride, "start": start, "end": end,
+        "kp": kp, "kd": kd, "overlay": overlay,
+    }
+    options = resolve(given, load_config(config, "analyze"), set(o.ANALYSIS_OPTIONS), str(config))
+    params = o.build_params(options)
+    run_dirs = _run_dirs(videos, out)
+    results: list[RunResult] = []
+    with terminate_as_interrupt():
+        for video, run_dir in zip(videos, run_dirs, strict=True):
+            progress = Progress(f"analyze {video.name}", 0, enabled=not quiet)
+
+            def report(done: int, total: int, p: Progress = progress) -> None:
+                p.total = total
+                p.update(done)
+
+            try:
+                result = analyze_video(video, run_dir, params, force=force, overlay=bool(options.get("overlay")),
+                                       on_progress=report)
+            except Interrupted:
+                raise
+            except PgvError as exc:
+                if len(videos) == 1:
+                    raise
+                typer.echo(f"pgv: error: {exc}", err=True)
+                results.append(RunResult(str(video), str(run_dir), "failed", error=str(exc)))
+                continue
+            finally:
+                progress.close()
+            results.append(result)
+            if not quiet:
+                typer.echo(f"{video.name}: {result.frames} frames in {result.seconds:.1f} s "
+                           f"({result.fps:.1f} frames/s) -> {run_dir}", err=True)
+                for w in result.warnings:
+                    typer.echo(f"{video.name}: warning: {w}", err=True)
+    if as_json:
+        typer.echo(json.dumps({"runs": [r.to_dict() for r in results]}, indent=2))
+    return 1 if any(r.status != "complete" for r in results) else 0

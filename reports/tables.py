@@ -1,0 +1,209 @@
+"""The per-segment CSV tables of a run folder: the one place that owns their schemas (SPEC §8).
+
+Each table is RFC-4180 CSV (comma separated, CRLF line ends, one header row, no preamble). Frames are 0-based;
+``time_s`` comes from the stream's timestamps. Coordinates are pixels, origin top-left, x right, y down.
+Booleans are written ``0``/``1``; a value that does not exist (a threshold on a frame that could not be
+classified) is an empty field. Floats use fixed formats so that the same input and parameters give
+byte-identical files.
+
+:class:`SegmentTables` streams rows to temporary files while a segment runs and renames them onto their
+final names only in :meth:`SegmentTables.commit`, so a reader never sees a half-written table.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import math
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import IO
+
+__all__ = [
+    "FOAS",
+    "OVERALL",
+    "REMOVED",
+    "SCHEMAS",
+    "Column",
+    "Schema",
+    "SegmentTables",
+    "format_value",
+    "segment_dir_name",
+]
+
+
+@dataclass(frozen=True)
+class Column:
+    """One CSV column: its name, unit, meaning and number format (``"d"`` int, ``"b"`` 0/1, or a float spec)."""
+
+    name: str
+    unit: str
+    description: str
+    fmt: str = ".6f"
+
+
+@dataclass(frozen=True)
+class Schema:
+    """A table's file name and ordered columns."""
+
+    file_name: str
+    description: str
+    columns: tuple[Column, ...]
+
+    @property
+    def header(self) -> list[str]:
+        """Column names in file order."""
+        return [c.name for c in self.columns]
+
+
+_FRAME = Column("frame", "-", "frame index in the video, 0-based", "d")
+_TIME = Column("time_s", "s", "presentation time of the frame from the stream's timestamps", ".6f")
+_ID = Column("foa_id", "-", "FOA identity, stable while the FOA is matched; never reused within a run", "d")
+_X = Column("x_px", "px", "FOA x in full-image pixels (origin top-left, x right)", ".3f")
+_Y = Column("y_px", "px", "FOA y in full-image pixels (origin top-left, y down)", ".3f")
+_THRESH = Column(
+    "threshold", "px^m", "Section IV-A step 3 threshold: mean of the vertices' perceptibility_without", ".9g"
+)
+
+FOAS = Schema(
+    "foas.csv",
+    "one row per FOA per analyzed frame",
+    (
+        _FRAME,
+        _TIME,
+        _ID,
+        _X,
+        _Y,
+        Column("saliency", "-", "mean saliency of the FOA's superpixel, in [0, 1]", ".6f"),
+        Column("perceptibility", "px^m", "individual motion perceptibility of the FOA (its own 2 x m block)", ".9g"),
+        Column("is_vertex", "bool", "1 if the FOA is a vertex of the convex hull of the FOAs", "b"),
+        Column("removed", "bool", "1 if the classification removed this FOA at this frame", "b"),
+        Column("is_new", "bool", "1 if the FOA was created (initialized or replaced) at this frame", "b"),
+        Column("perceptibility_without", "px^m", "overall perceptibility without this FOA (vertices only)", ".9g"),
+    ),
+)
+
+OVERALL = Schema(
+    "overall.csv",
+    "one row per analyzed frame",
+    (
+        _FRAME,
+        _TIME,
+        Column("segment", "-", "segment number, 1-based", "d"),
+        Column("mask_scale", "-", "side of the square attention mask as a fraction of the image side", ".6f"),
+        Column("n_foas", "-", "number of FOAs classified at this frame", "d"),
+        Column("n_vertices", "-", "number of convex-hull vertices", "d"),
+        Column("perceptibility", "px^m", "overall motion perceptibility of all FOAs (all rows stacked)", ".9g"),
+        _THRESH,
+        Column("n_removed", "-", "number of vertices removed by the classification rule", "d"),
+        Column("hull_cx_px", "px", "x of the convex-hull centroid (mean of the FOAs when degenerate)", ".3f"),
+        Column("hull_cy_px", "px", "y of the convex-hull centroid (mean of the FOAs when degenerate)", ".3f"),
+        Column("error_x_px", "px", "servo error hull_cx - cx (positive: hull centre right of the image centre)", ".3f"),
+        Column("error_y_px", "px", "servo error hull_cy - cy (positive: hull centre below the image centre)", ".3f"),
+        Column("yaw_rate_cmd", "rad/s", "PD yaw-rate command; positive turns the camera right (towards +x)", ".6f"),
+        Column("status", "-", "ok, or why the frame could not be classified", "s"),
+        Column("error_x_deg", "deg", "servo error as an angle, atan(error_x_px / fx)", ".4f"),
+        Column("error_y_deg", "deg", "servo error as an angle, atan(error_y_px / fy)", ".4f"),
+        Column("pitch_rate_cmd", "rad/s", "PD pitch-rate command; positive turns the camera down (towards +y)", ".6f"),
+        Column("n_lost", "-", "FOAs lost by the tracker at this frame (no candidate within the gate)", "d"),
+        Column("n_new", "-", "FOAs created at this frame (initialization or replacement)", "d"),
+        Column("n_candidates", "-", "superpixel candidates found in the mask", "d"),
+        Column("mask_x0_px", "px", "left edge of the attention mask", ".1f"),
+        Column("mask_y0_px", "px", "top edge of the attention mask", ".1f"),
+        Column("mask_x1_px", "px", "right edge of the attention mask (exclusive)", ".1f"),
+        Column("mask_y1_px", "px", "bottom edge of the attention mask (exclusive)", ".1f"),
+        Column("most_relevant_x_px", "px", "x of the most relevant point (top-saliency candidate)", ".3f"),
+        Column("most_relevant_y_px", "px", "y of the most relevant point (top-saliency candidate)", ".3f"),
+    ),
+)
+
+REMOVED = Schema(
+    "removed.csv",
+    "one row per removed hull vertex per frame",
+    (
+        _FRAME,
+        _TIME,
+        _ID,
+        _X,
+        _Y,
+        Column("perceptibility", "px^m", "individual perceptibility of the removed vertex", ".9g"),
+        Column("perceptibility_without", "px^m", "overall perceptibility of the FOAs without this vertex", ".9g"),
+        _THRESH,
+    ),
+)
+
+SCHEMAS: tuple[Schema, ...] = (FOAS, OVERALL, REMOVED)
+
+
+def segment_dir_name(segment: int) -> str:
+    """Folder name of a 1-based segment: ``segment_<k>``."""
+    return f"segment_{segment}"
+
+
+def format_value(value: object, fmt: str) -> str:
+    """Format one cell: ints, 0/1 booleans, strings, and floats with an empty field for NaN/None."""
+    if value is None:
+        return ""
+    if fmt == "s":
+        return str(value)
+    if fmt == "b":
+        return "1" if value else "0"
+    if fmt == "d":
+        return str(int(value))  # type: ignore[call-overload]
+    x = float(value)  # type: ignore[arg-type]
+    if not math.isfinite(x):
+        return ""
+    text = format(x, fmt)
+    return "0" + text[2:] if text.startswith("-0") and float(text) == 0.0 else text
+
+
+class SegmentTables:
+    """Streams the three tables of one segment to temporary files; :meth:`commit` gives them their names.
+
+    Parameters
+    ----------
+    segment_dir : path
+        ``RUN/segment_<k>``; created if missing.
+    """
+
+    def __init__(self, segment_dir: str | os.PathLike[str]) -> None:
+        self.directory = Path(segment_dir)
+        self.directory.mkdir(parents=True, exist_ok=True)
+        self._files: dict[str, IO[str]] = {}
+        self._writers: dict[str, object] = {}
+        self.rows: dict[str, int] = {}
+        for schema in SCHEMAS:
+            tmp = self.directory / f".{schema.file_name}.tmp"
+            fh = open(tmp, "w", encoding="utf-8", newline="")
+            writer = csv.writer(fh, lineterminator="\r\n")
+            writer.writerow(schema.header)
+            self._files[schema.file_name] = fh
+            self._writers[schema.file_name] = writer
+            self.rows[schema.file_name] = 0
+
+    def write(self, schema: Schema, rows: Sequence[Mapping[str, object]]) -> None:
+        """Append rows (mappings from column name to value) to ``schema``'s table."""
+        writer = self._writers[schema.file_name]
+        cols = schema.columns
+        for row in rows:
+            writer.writerow([format_value(row[c.name], c.fmt) for c in cols])  # type: ignore[attr-defined]
+        self.rows[schema.file_name] += len(rows)
+
+    def commit(self) -> None:
+        """Flush, fsync and rename every table onto its final name."""
+        for name, fh in self._files.items():
+            fh.flush()
+            os.fsync(fh.fileno())
+            fh.close()
+            os.replace(self.directory / f".{name}.tmp", self.directory / name)
+        self._files.clear()
+
+    def abort(self) -> None:
+        """Close and delete the temporary files (nothing appears under a final name)."""
+        for name, fh in self._files.items():
+            fh.close()
+            with contextlib.suppress(FileNotFoundError):
+                (self.directory / f".{name}.tmp").unlink()
+        self._files.clear()
