@@ -15,6 +15,7 @@ from typing import Annotated, Any
 import typer
 from typer.core import TyperGroup
 
+from cli import analyze, evaluate, plot, simulate
 from pgv import __version__
 from pgv.errors import PgvError
 
@@ -39,7 +40,7 @@ class PgvGroup(TyperGroup):
         except _click.UsageError as exc:
             hint = f" (see '{exc.ctx.command_path} --help')" if exc.ctx is not None else ""
             _fail(f"usage error: {exc.format_message()}{hint}", 2)
-        except (_click.Abort, KeyboardInterrupt):
+        except (typer.Abort, KeyboardInterrupt):
             _fail("interrupted", 130)
         except PgvError as exc:
             _fail(f"error: {exc}", exc.exit_code)
@@ -64,6 +65,10 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
     rich_markup_mode=None,
 )
+app.command("analyze")(analyze.analyze)
+app.command("plot")(plot.plot)
+app.command("simulate")(simulate.simulate)
+app.command("evaluate")(evaluate.evaluate)
 
 
 def _version(value: bool) -> None:

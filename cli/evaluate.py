@@ -1,0 +1,54 @@
+"""``pgv evaluate RUN TRUTH``: a run's FOAs, rules and servo measured against its dive's truth (SPEC §10).
+
+Prints a table (or the JSON with ``--json``) on stdout and writes the JSON to ``RUN/evaluation.json`` (or ``--out``).
+The metrics are defined in :mod:`perceptibility.evaluation`, their aggregation in :mod:`reports.evaluate`.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from perceptibility.evaluation import DEFAULT_HORIZON_FRAMES, DEFAULT_SWITCH_TOLERANCE_PX, DEFAULT_VELOCITY_WINDOW
+from reports.evaluate import EVALUATION_NAME, evaluate_run, evaluation_json, format_report, write_evaluation
+
+__all__ = ["evaluate"]
+
+
+def evaluate(
+    run: Annotated[Path, typer.Argument(metavar="RUN", help="Run folder written by pgv analyze.", show_default=False)],
+    truth: Annotated[
+        Path, typer.Argument(metavar="TRUTH", help="The dive's truth file (DIVE.truth.json).", show_default=False)
+    ],
+    k: Annotated[
+        int, typer.Option("--k", metavar="FRAMES", help="Horizon K of 'leaves the field of view within K frames'.")
+    ] = DEFAULT_HORIZON_FRAMES,
+    task: Annotated[
+        str | None,
+        typer.Option("--task", help="Task space for recomputing the rules: rot2, yaw or full6. [default: the run's]"),
+    ] = None,
+    switch_px: Annotated[
+        float,
+        typer.Option("--switch-px", help="Jump between two reports of a FOA that is an identity switch, pixels."),
+    ] = DEFAULT_SWITCH_TOLERANCE_PX,
+    window: Annotated[
+        int, typer.Option("--window", help="Reports over which the velocity predictor takes the FOA's motion.")
+    ] = DEFAULT_VELOCITY_WINDOW,
+    out: Annotated[
+        Path | None, typer.Option("--out", "-o", help=f"Where to write the JSON. [default: RUN/{EVALUATION_NAME}]")
+    ] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the JSON on stdout instead of the table.")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing on stderr but errors.")] = False,
+) -> int:
+    """Measure a run against its dive's truth: FOA tracking, attention, the rules' exit prediction, the servo."""
+    report = evaluate_run(run, truth, horizon=k, task=task, switch_tolerance_px=switch_px, velocity_window=window)
+    written = write_evaluation(report, out if out is not None else run / EVALUATION_NAME)
+    if as_json:
+        typer.echo(evaluation_json(report), nl=False)
+    else:
+        typer.echo(format_report(report), nl=False)
+    if not quiet:
+        typer.echo(f"pgv: evaluation written to {written}", err=True)
+    return 0

@@ -1,0 +1,208 @@
+"""Underwater visual attention: an Itti–Koch–Niebur saliency map on stretched lαβ (SPEC §4).
+
+Recipe (every constant is a field of :class:`~perceptibility.params.AttentionParams`):
+
+1. The mask sub-image is downsampled (area averaging) so its longer side is ``long_side`` px; all attention runs
+   at this processing resolution, which Itti's pyramid calls level ``base_level``.
+2. Colour: Ruderman lαβ, each channel stretched over the range present in the frame (:mod:`perceptibility.colour`).
+3. Underwater adaptation: chromatic deviations towards the water tint (α or β below the frame median: bluer,
+   greener/cyan) are multiplied by ``tint_damping``; warm deviations (yellow, red) are kept whole.
+4. Gaussian pyramid (``cv2.pyrDown``) of l, α, β; feature maps ``|X(c) − X(c + δ)|`` for c in ``centre_levels``,
+   δ in ``surround_deltas``, the surround bilinearly resized to the centre (Itti 1998, Eqs. 1–4), then
+   area-averaged down to ``sum_level`` (as Walther & Koch's SaliencyToolbox does before normalizing).
+5. Normalization operator N(·): a map is multiplied by ``(1 − m̄ / M)²``, M its maximum and m̄ the mean of its
+   other local maxima above ``peak_threshold · M``, which promotes maps with one strong peak (Itti 1998, Sec. II).
+   Unlike Itti, maps are not first rescaled to a fixed range: the stretch already puts all channels in the
+   same units, and a flat (noise-only) map then stays weak instead of being amplified to full range.
+6. The N(feature maps) of a channel are summed into its conspicuity map, which gets N(·) again;
+   the saliency map is the weighted mean of the three (``weight_intensity`` < ``weight_yellow_blue`` <
+   ``weight_red_cyan``: warm hues are rare and attenuated at depth), rescaled to [0, 1]. A map with no contrast
+   at all (a uniform or black frame) is all zeros.
+
+References
+----------
+Itti, Koch & Niebur, "A model of saliency-based visual attention for rapid scene analysis", IEEE TPAMI 20(11), 1998.
+Walther & Koch, "Modeling attention to salient proto-objects", Neural Networks 19(9), 2006 (SaliencyToolbox).
+Maldonado-Ramírez & Torres-Méndez, "Robotic visual tracking of relevant cues in underwater environments with poor
+visibility conditions", Journal of Sensors, 2016.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from perceptibility.colour import bgr_to_lab, check_bgr_image, stretch_lab
+from perceptibility.params import AttentionParams
+
+# Dilation kernels over the 4 neighbours before / after a pixel in raster order (anchor at the centre).
+_BEFORE = np.array([[1, 1, 1], [1, 0, 0], [0, 0, 0]], np.uint8)
+_AFTER = np.array([[0, 0, 0], [0, 0, 1], [1, 1, 1]], np.uint8)
+
+# Largest raw saliency (stretched units, i.e. fractions of the frame's colour band) that is float round-off, not
+# contrast: OpenCV's vectorized and scalar paths can differ by an ulp even on a uniform frame, while one grey level
+# on an otherwise flat frame gives ~0.5.
+_NO_CONTRAST = 1e-3
+
+__all__ = [
+    "downsample",
+    "lab_for_attention",
+    "normalization_operator",
+    "processing_size",
+    "saliency_from_lab",
+    "saliency_map",
+]
+
+
+def processing_size(width: int, height: int, *, long_side: int, multiple: int = 1) -> tuple[int, int]:
+    """Size ``(w, h)`` of the processing copy of a ``width x height`` image.
+
+    The longer side becomes ``long_side`` (images are never enlarged) and both sides are rounded to a
+    multiple of ``multiple`` (at least one multiple), so a superpixel grid tiles the image exactly.
+
+    Raises
+    ------
+    ValueError
+        If a size, ``long_side`` or ``multiple`` is not positive.
+    """
+    if width < 1 or height < 1 or long_side < 1 or multiple < 1:
+        raise ValueError(f"sizes must be positive, got {width}x{height}, long_side={long_side}, multiple={multiple}")
+    scale = min(1.0, long_side / max(width, height))
+    return (
+        max(multiple, round(width * scale / multiple) * multiple),
+        max(multiple, round(height * scale / multiple) * multiple),
+    )
+
+
+def downsample(image: NDArray, size: tuple[int, int]) -> NDArray:
+    """Resize ``image`` to ``size = (w, h)`` with area averaging (anti-aliased).
+
+    Beyond a factor 2, a bilinear pass to twice the target size comes first: it reads only the rows it needs,
+    ~7× cheaper than area averaging a whole 720p frame, and the final 2× area pass still averages noise.
+    """
+    w, h = size
+    if image.shape[1] > 2 * w and image.shape[0] > 2 * h:
+        image = cv2.resize(image, (2 * w, 2 * h), interpolation=cv2.INTER_LINEAR)
+    return cv2.resize(image, (w, h), interpolation=cv2.INTER_AREA)
+
+
+def lab_for_attention(small_bgr: NDArray[np.uint8], *, params: AttentionParams) -> NDArray[np.float32]:
+    """Stretched lαβ of an image already at processing resolution (module recipe, step 2).
+
+    Returns
+    -------
+    (h, w, 3) ndarray, float32
+        Stretched (l, α, β), the input of :func:`saliency_from_lab` and of the superpixel descriptors.
+    """
+    return stretch_lab(
+        bgr_to_lab(small_bgr),
+        low_percentile=params.stretch_low_percentile,
+        high_percentile=params.stretch_high_percentile,
+        min_range=params.stretch_min_range,
+    )
+
+
+def normalization_operator(feature: NDArray[np.float32], *, peak_threshold: float) -> NDArray[np.float32]:
+    """Itti's N(·): scale a map by ``(1 − m̄ / M)²`` (module docstring, step 5).
+
+    Parameters
+    ----------
+    feature : (h, w) ndarray, float32, >= 0
+        A feature or conspicuity map.
+    peak_threshold : float
+        Local maxima below ``peak_threshold · M`` are not counted.
+
+    Returns
+    -------
+    (h, w) ndarray, float32
+        The weighted map; an all-zero map is returned as is (no division by zero).
+
+    Notes
+    -----
+    A local maximum is a pixel >= its 8 neighbours and strictly above the 4 that precede it in raster order,
+    so a plateau or two tied adjacent pixels count once: otherwise a flat-topped peak would be its own
+    "other maximum" and be zeroed.
+    """
+    peak = float(feature.max())
+    if peak <= 0.0:
+        return feature
+    is_max = cv2.dilate(feature, _BEFORE) < feature
+    is_max &= cv2.dilate(feature, _AFTER) <= feature
+    is_max &= feature > peak_threshold * peak
+    maxima = feature[is_max]
+    if maxima.size <= 1:
+        return feature
+    mean_others = (float(maxima.sum(dtype=np.float64)) - peak) / (maxima.size - 1)
+    return feature * np.float32((1.0 - mean_others / peak) ** 2)
+
+
+def saliency_from_lab(lab: NDArray[np.float32], *, params: AttentionParams) -> NDArray[np.float32]:
+    """Saliency map of a stretched lαβ image at processing resolution (module recipe, steps 3–6).
+
+    Parameters
+    ----------
+    lab : (h, w, 3) ndarray, float32
+        Output of :func:`lab_for_attention`.
+    params : AttentionParams
+
+    Returns
+    -------
+    (h, w) ndarray, float32, in [0, 1]
+        Saliency at the same resolution; all zeros when the image has no contrast.
+    """
+    h, w = lab.shape[:2]
+    damping = params.tint_damping - 1.0
+    # c + (tint_damping − 1) · min(c, 0) on α and β only: deviations towards the water tint are damped.
+    channels = cv2.add(lab, cv2.multiply(cv2.min(lab, 0.0), (0.0, damping, damping, 0.0))).reshape(h, w, 3)
+    pyramid = [channels]
+    while len(pyramid) < params.n_levels and min(pyramid[-1].shape[:2]) > 1:
+        pyramid.append(cv2.pyrDown(pyramid[-1]).reshape(-1, (pyramid[-1].shape[1] + 1) // 2, 3))
+    top = len(pyramid) - 1
+    sum_h, sum_w = pyramid[min(params.sum_level - params.base_level, top)].shape[:2]
+    conspicuity = [np.zeros((sum_h, sum_w), np.float32) for _ in range(3)]
+    for c in params.centre_levels:
+        for delta in params.surround_deltas:
+            if c + delta - params.base_level > top:
+                continue  # the image is too small for this surround
+            centre = pyramid[c - params.base_level]
+            surround = cv2.resize(pyramid[c + delta - params.base_level], (centre.shape[1], centre.shape[0]))
+            # Area-averaged down to the sum level, where N(·) runs (as in Walther & Koch's SaliencyToolbox):
+            # a small peak keeps its energy instead of falling between bilinear samples.
+            feature = cv2.resize(cv2.absdiff(centre, surround), (sum_w, sum_h), interpolation=cv2.INTER_AREA)
+            for k, plane in enumerate(cv2.split(feature.reshape(sum_h, sum_w, 3))):
+                conspicuity[k] += normalization_operator(
+                    plane.reshape(sum_h, sum_w), peak_threshold=params.peak_threshold
+                )
+    weights = np.array([params.weight_intensity, params.weight_yellow_blue, params.weight_red_cyan])
+    combined = np.zeros((sum_h, sum_w), np.float32)
+    for plane, weight in zip(conspicuity, weights / weights.sum(), strict=True):
+        combined += normalization_operator(plane, peak_threshold=params.peak_threshold) * np.float32(weight)
+    saliency = cv2.resize(combined, (w, h), interpolation=cv2.INTER_LINEAR).reshape(h, w)
+    peak = float(saliency.max())
+    if peak <= _NO_CONTRAST:
+        return np.zeros((h, w), np.float32)
+    return np.clip(saliency / peak, 0.0, 1.0)
+
+
+def saliency_map(image_bgr: NDArray[np.uint8], *, params: AttentionParams | None = None) -> NDArray[np.float32]:
+    """Saliency map of a BGR image (SPEC §4), computed at processing resolution and resized back.
+
+    Parameters
+    ----------
+    image_bgr : (H, W, 3) ndarray, uint8
+        The (mask sub-)image, OpenCV BGR.
+    params : AttentionParams, optional
+        Defaults to ``AttentionParams()``.
+
+    Returns
+    -------
+    (H, W) ndarray, float32, in [0, 1]
+        1 at the most salient place; all zeros for a uniform or black image.
+    """
+    params = AttentionParams() if params is None else params
+    check_bgr_image(image_bgr)
+    height, width = image_bgr.shape[:2]
+    small = downsample(image_bgr, processing_size(width, height, long_side=params.long_side))
+    saliency = saliency_from_lab(lab_for_attention(small, params=params), params=params)
+    return cv2.resize(saliency, (width, height), interpolation=cv2.INTER_LINEAR)

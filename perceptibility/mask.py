@@ -1,0 +1,133 @@
+"""Mask schedule and segments (SPEC §6; paper Section V, Fig. 4).
+
+Attention runs on a sub-image centred on the image centre whose sides are ``s · W`` and ``s · H``: the
+paper's "squared mask ... with the same coordinate center" that grows until it "matched the size of the
+original image". (A literal square of side ``s · min(W, H)`` could never match a non-square image at
+``s = 1``, so pgv scales both sides by ``s``.)
+
+The dive is split into segments (default three of equal duration, scales 1/3, 1/2, 1: far, medium, close).
+With ``growth="step"`` the scale is constant within a segment; with ``growth="linear"`` it grows linearly
+from the first segment's scale to the last's over the whole dive, the paper's "gradually"; the segments
+then only group the output tables.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from perceptibility.params import MaskParams
+
+__all__ = ["MaskSchedule", "Segment", "mask_box"]
+
+
+@dataclass(frozen=True)
+class Segment:
+    """One segment of the dive: frames ``first_frame..last_frame`` (inclusive, 0-based) and its mask scales."""
+
+    index: int
+    first_frame: int
+    last_frame: int
+    scale_start: float
+    scale_end: float
+
+
+def mask_box(width: int, height: int, scale: float) -> tuple[int, int, int, int]:
+    """Pixel box ``(x0, y0, x1, y1)`` (x1, y1 exclusive) of the centred mask of side ``scale · (W, H)``.
+
+    Parameters
+    ----------
+    width, height : int
+        Image size in pixels.
+    scale : float
+        Mask side as a fraction of the image side, in (0, 1].
+
+    Returns
+    -------
+    tuple of int
+        At least 1 × 1 pixel, centred (to the nearest pixel) on the image centre.
+    """
+    if not (0.0 < scale <= 1.0):
+        raise ValueError(f"mask scale must be in (0, 1], got {scale!r}")
+    w = max(1, min(width, round(scale * width)))
+    h = max(1, min(height, round(scale * height)))
+    x0 = (width - w) // 2
+    y0 = (height - h) // 2
+    return x0, y0, x0 + w, y0 + h
+
+
+class MaskSchedule:
+    """Which segment a frame belongs to and the mask scale at that frame.
+
+    Parameters
+    ----------
+    n_frames : int
+        Number of frames in the analyzed range (``first_frame`` .. ``first_frame + n_frames - 1``).
+    fps : float
+        Frame rate, used to turn boundaries given in seconds into frames.
+    params : MaskParams
+        Scales, growth and optional explicit boundaries.
+    first_frame : int
+        Index of the first analyzed frame (``--start``).
+    """
+
+    def __init__(self, n_frames: int, fps: float, params: MaskParams, first_frame: int = 0) -> None:
+        if n_frames < 1:
+            raise ValueError(f"n_frames must be >= 1, got {n_frames}")
+        self.params = params
+        self.first_frame = first_frame
+        self.n_frames = n_frames
+        starts = self._segment_starts(n_frames, fps, params, first_frame)
+        ends = [*(s - 1 for s in starts[1:]), first_frame + n_frames - 1]
+        scales = params.scales
+        self.segments: tuple[Segment, ...] = tuple(
+            Segment(i + 1, s, e, *self._scale_range(i, s, e, scales, first_frame, n_frames))
+            for i, (s, e) in enumerate(zip(starts, ends, strict=True))
+        )
+
+    @staticmethod
+    def _segment_starts(n_frames: int, fps: float, params: MaskParams, first: int) -> list[int]:
+        k = len(params.scales)
+        if params.boundaries is None:
+            return [first + (i * n_frames) // k for i in range(k)]
+        unit = fps if params.boundaries_in_seconds else 1.0
+        starts = [first + round(b * unit) for b in params.boundaries]
+        if len(starts) != k:
+            raise ValueError(f"{len(starts)} segment boundaries given for {k} mask scales")
+        if starts[0] != first:
+            starts[0] = first
+        if any(b >= a for a, b in zip(starts[1:], starts[:-1], strict=True)):
+            raise ValueError(f"segment boundaries must increase, got {list(params.boundaries)}")
+        if starts[-1] > first + n_frames - 1:
+            raise ValueError(f"segment boundary {params.boundaries[-1]} is past the end of the analyzed range")
+        return starts
+
+    def _scale_range(
+        self, i: int, start: int, end: int, scales: Sequence[float], first: int, n_frames: int
+    ) -> tuple[float, float]:
+        if self.params.growth == "step":
+            return scales[i], scales[i]
+        return self._linear_scale(start, first, n_frames), self._linear_scale(end, first, n_frames)
+
+    def _linear_scale(self, frame: int, first: int, n_frames: int) -> float:
+        lo, hi = self.params.scales[0], self.params.scales[-1]
+        t = 0.0 if n_frames <= 1 else (frame - first) / (n_frames - 1)
+        return float(lo + (hi - lo) * min(max(t, 0.0), 1.0))
+
+    def segment_of(self, frame: int) -> Segment:
+        """The segment that contains ``frame`` (frames outside the range clamp to the first/last segment)."""
+        starts = np.array([s.first_frame for s in self.segments])
+        return self.segments[max(0, int(np.searchsorted(starts, frame, side="right")) - 1)]
+
+    def scale_at(self, frame: int) -> float:
+        """Mask scale at ``frame``."""
+        seg = self.segment_of(frame)
+        if self.params.growth == "step":
+            return seg.scale_start
+        return self._linear_scale(frame, self.first_frame, self.n_frames)
+
+    def box_at(self, frame: int, width: int, height: int) -> tuple[int, int, int, int]:
+        """Mask box ``(x0, y0, x1, y1)`` in pixels at ``frame``; see :func:`mask_box`."""
+        return mask_box(width, height, self.scale_at(frame))

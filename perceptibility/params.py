@@ -1,0 +1,398 @@
+"""Every tunable constant of pgv, with its default: the one place that owns defaults.
+
+Each group is a frozen dataclass validated on construction (a ``ValueError`` names the bad field and value).
+The attention recipe follows SPEC §4 (after Itti, Koch & Niebur 1998 and Maldonado-Ramírez & Torres-Méndez 2016),
+the tracking settings SPEC §5. Lengths are in pixels of the full frame unless the name says otherwise
+(``*_steps``: superpixel grid steps; ``*_levels``: Gaussian-pyramid levels).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, field, fields, replace
+from typing import Any
+
+__all__ = [
+    "ANALYSIS_RULES",
+    "ANALYSIS_TASKS",
+    "MASK_GROWTHS",
+    "AnalysisParams",
+    "AttentionParams",
+    "MaskParams",
+    "ServoParams",
+    "SuperpixelParams",
+    "TrackingParams",
+    "parse_boundaries",
+    "parse_scales",
+]
+
+
+def _check(ok: bool, name: str, value: object, requirement: str) -> None:
+    if not ok:
+        raise ValueError(f"{name} must be {requirement}, got {value!r}")
+
+
+def _finite(value: object) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _is_int(value: object) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _check_numbers(params: object) -> None:
+    """Every float field must be a finite real number, every int field an int (bools are refused)."""
+    for f in fields(params):  # type: ignore[arg-type]
+        value = getattr(params, f.name)
+        if f.type == "int":
+            _check(_is_int(value), f.name, value, "an integer")
+        elif f.type == "float":
+            _check(_finite(value), f.name, value, "a finite number")
+
+
+@dataclass(frozen=True)
+class AttentionParams:
+    """Underwater visual attention: colour, Itti–Koch–Niebur centre–surround and weights (SPEC §4).
+
+    Pyramid levels are counted as in Itti et al. (1998), whose level 0 is a ~640 px image: the processing
+    image (longer side ``long_side``, ~160 px) plays the role of Itti's level ``base_level`` = 2, so the
+    published centres c ∈ {2, 3, 4} and surrounds s = c + δ, δ ∈ {3, 4} keep their meaning (the coarsest
+    surround, level 8, is a few pixels wide, as in the original).
+    """
+
+    #: Longer side, in pixels, of the processing copy of the mask sub-image (never enlarged). Sets the speed.
+    long_side: int = 160
+    #: Itti pyramid level represented by the processing image (level 0 would be 2**base_level times larger).
+    base_level: int = 2
+    #: Centre levels c of the centre–surround differences (Itti 1998: 2, 3, 4).
+    centre_levels: tuple[int, ...] = (2, 3, 4)
+    #: Surround offsets δ, surround level s = c + δ (Itti 1998: 3, 4).
+    surround_deltas: tuple[int, ...] = (3, 4)
+    #: Level at which feature maps are area-averaged, normalized by N(·) and summed (Itti 1998: 4).
+    sum_level: int = 4
+    #: Weight of the intensity (l) conspicuity map.
+    weight_intensity: float = 1.0
+    #: Weight of the yellow–blue (α) map: above intensity, yellow is rare at depth.
+    weight_yellow_blue: float = 1.5
+    #: Weight of the red–cyan (β) map: highest, red is absorbed first by water and so is the rarest cue.
+    weight_red_cyan: float = 2.0
+    #: Gain on chromatic deviations towards the water tint (bluer, greener/cyan than the frame median), in [0, 1].
+    tint_damping: float = 0.5
+    #: Local maxima below this fraction of a map's maximum are ignored by the normalization operator N(·).
+    peak_threshold: float = 0.1
+    #: Percentile (0–100) at the bottom of each channel's band (the band excludes targets of a few % of the image).
+    stretch_low_percentile: float = 5.0
+    #: Percentile (0–100) at the top of each channel's band.
+    stretch_high_percentile: float = 95.0
+    #: Smallest band (lαβ log10 units) a channel is stretched over: ~7× the chroma noise of 8-bit video.
+    stretch_min_range: float = 0.01
+
+    def __post_init__(self) -> None:
+        _check_numbers(self)
+        _check(self.long_side >= 8, "long_side", self.long_side, "at least 8 pixels")
+        _check(self.base_level >= 0, "base_level", self.base_level, ">= 0")
+        for name in ("centre_levels", "surround_deltas"):
+            value = getattr(self, name)
+            _check(
+                isinstance(value, tuple) and len(value) > 0 and all(_is_int(v) and v >= 1 for v in value),
+                name,
+                value,
+                "a non-empty tuple of integers >= 1",
+            )
+        _check(min(self.centre_levels) >= self.base_level, "centre_levels", self.centre_levels, ">= base_level")
+        _check(self.sum_level >= self.base_level, "sum_level", self.sum_level, ">= base_level")
+        for name in ("weight_intensity", "weight_yellow_blue", "weight_red_cyan"):
+            _check(getattr(self, name) >= 0, name, getattr(self, name), ">= 0")
+        weights = (self.weight_intensity, self.weight_yellow_blue, self.weight_red_cyan)
+        _check(sum(weights) > 0, "weight_intensity", weights, "weights with a positive sum")
+        _check(0 <= self.tint_damping <= 1, "tint_damping", self.tint_damping, "in [0, 1]")
+        _check(0 <= self.peak_threshold < 1, "peak_threshold", self.peak_threshold, "in [0, 1)")
+        lo, hi = self.stretch_low_percentile, self.stretch_high_percentile
+        _check(0 <= lo < hi, "stretch_low_percentile", lo, "in [0, stretch_high_percentile)")
+        _check(hi <= 100, "stretch_high_percentile", hi, "<= 100")
+        _check(self.stretch_min_range > 0, "stretch_min_range", self.stretch_min_range, "> 0")
+
+    @property
+    def n_levels(self) -> int:
+        """Number of processing-pyramid levels needed (level 0 = the processing image)."""
+        return max(self.centre_levels) + max(self.surround_deltas) - self.base_level + 1
+
+
+@dataclass(frozen=True)
+class SuperpixelParams:
+    """SLIC superpixels on the processing image and their descriptors (SPEC §4; Achanta et al. 2012)."""
+
+    #: Approximate number of superpixels in the mask sub-image (a square grid of this many cells seeds them).
+    n_segments: int = 150
+    #: SLIC compactness m in stretched-colour units: a spatial offset of one grid step weighs like this colour gap.
+    compactness: float = 0.4
+    #: Assignment/update iterations of the local k-means (SLIC uses 10; 3 are enough from a grid start).
+    n_iter: int = 3
+    #: Superpixels smaller than this fraction of a grid cell are fragments and give no candidate.
+    min_area_fraction: float = 0.25
+
+    def __post_init__(self) -> None:
+        _check_numbers(self)
+        _check(self.n_segments >= 1, "n_segments", self.n_segments, ">= 1")
+        _check(self.compactness > 0, "compactness", self.compactness, "> 0")
+        _check(self.n_iter >= 0, "n_iter", self.n_iter, ">= 0")
+        _check(0 <= self.min_area_fraction < 1, "min_area_fraction", self.min_area_fraction, "in [0, 1)")
+
+
+@dataclass(frozen=True)
+class TrackingParams:
+    """FOA selection, matching and positional refinement (SPEC §5)."""
+
+    #: Number N of focus-of-attention points kept (paper: 10, of which it classifies 5 in its example).
+    n_foas: int = 10
+    #: Minimum distance between FOAs (inhibition of return), pixels of the full frame.
+    min_spacing_px: float = 16.0
+    #: Only candidates with at least this fraction of the top saliency may become new FOAs.
+    min_saliency_fraction: float = 0.35
+    #: A matched FOA whose superpixel's saliency falls below this fraction of the top saliency is lost (0: never).
+    keep_saliency_fraction: float = 0.3
+    #: Weight of the normalized colour distance in the matching cost.
+    colour_weight: float = 0.5
+    #: Weight of the normalized position distance in the matching cost.
+    position_weight: float = 0.5
+    #: Colour distance (Euclidean, stretched lαβ) that counts as 1 in the cost.
+    colour_scale: float = 0.25
+    #: Position distance, in superpixel grid steps, that counts as 1 in the cost.
+    position_scale_steps: float = 1.0
+    #: Largest matching cost of a valid pair; pairs above it are no match and the FOA is lost.
+    gate: float = 1.0
+    #: Rate of the exponential update of a matched FOA's colour descriptor towards its candidate's (0: frozen).
+    colour_smoothing: float = 0.3
+    #: Lucas–Kanade window side, pixels of the (possibly halved) grayscale image.
+    lk_window: int = 15
+    #: Lucas–Kanade pyramid levels above the base.
+    lk_levels: int = 2
+    #: The grayscale image is halved until its longer side is at most this (speed; sub-pixel LK keeps accuracy).
+    lk_max_side: int = 320
+    #: Largest forward–backward LK error, full-frame pixels, for a point to count as tracked.
+    lk_fb_max_px: float = 1.0
+    #: When LK fails for a matched FOA: True moves it to its candidate's centroid, False loses it.
+    lk_fallback_to_candidate: bool = True
+
+    def __post_init__(self) -> None:
+        _check_numbers(self)
+        _check(self.n_foas >= 1, "n_foas", self.n_foas, ">= 1")
+        _check(self.min_spacing_px >= 0, "min_spacing_px", self.min_spacing_px, ">= 0")
+        _check(0 <= self.min_saliency_fraction <= 1, "min_saliency_fraction", self.min_saliency_fraction, "in [0, 1]")
+        _check(
+            0 <= self.keep_saliency_fraction <= 1, "keep_saliency_fraction", self.keep_saliency_fraction, "in [0, 1]"
+        )
+        for name in ("colour_weight", "position_weight"):
+            _check(getattr(self, name) >= 0, name, getattr(self, name), ">= 0")
+        _check(self.colour_weight + self.position_weight > 0, "colour_weight", self.colour_weight, "weights > 0 in sum")
+        for name in ("colour_scale", "position_scale_steps", "gate", "lk_fb_max_px"):
+            _check(getattr(self, name) > 0, name, getattr(self, name), "> 0")
+        _check(0 <= self.colour_smoothing <= 1, "colour_smoothing", self.colour_smoothing, "in [0, 1]")
+        _check(self.lk_window >= 3 and self.lk_window % 2 == 1, "lk_window", self.lk_window, "an odd integer >= 3")
+        _check(self.lk_levels >= 0, "lk_levels", self.lk_levels, ">= 0")
+        _check(self.lk_max_side >= 16, "lk_max_side", self.lk_max_side, ">= 16")
+        _check(
+            isinstance(self.lk_fallback_to_candidate, bool),
+            "lk_fallback_to_candidate",
+            self.lk_fallback_to_candidate,
+            "a bool",
+        )
+
+
+# --- mask schedule, servo and the whole analysis (SPEC §6, §7, §11) ---------------------------------------
+
+MASK_GROWTHS = ("step", "linear")
+
+
+@dataclass(frozen=True)
+class MaskParams:
+    """Mask schedule (SPEC §6; paper Section V, Fig. 4).
+
+    Attributes
+    ----------
+    scales : tuple of float
+        Mask side as a fraction of the image side, one per segment, in (0, 1]. Paper: 1/3 (far),
+        1/2 (medium), 1 (close).
+    growth : {"step", "linear"}
+        ``step``: constant within a segment; ``linear``: from ``scales[0]`` to ``scales[-1]`` over the dive.
+    boundaries : tuple of float, optional
+        First frame (or second) of each segment; ``None`` splits the analyzed frames into equal parts.
+    boundaries_in_seconds : bool
+        Whether ``boundaries`` are seconds (converted with the video's frame rate) rather than frames.
+    """
+
+    scales: tuple[float, ...] = (1 / 3, 1 / 2, 1.0)
+    growth: str = "step"
+    boundaries: tuple[float, ...] | None = None
+    boundaries_in_seconds: bool = False
+
+    def __post_init__(self) -> None:
+        if not self.scales:
+            raise ValueError("mask scales must not be empty")
+        for s in self.scales:
+            if not (0.0 < s <= 1.0):
+                raise ValueError(f"mask scale must be in (0, 1], got {s!r}")
+        if self.growth not in MASK_GROWTHS:
+            raise ValueError(f"growth must be one of {MASK_GROWTHS}, got {self.growth!r}")
+        if self.boundaries is not None:
+            if len(self.boundaries) != len(self.scales):
+                raise ValueError(f"{len(self.boundaries)} segment boundaries given for {len(self.scales)} mask scales")
+            if any(b < 0 for b in self.boundaries):
+                raise ValueError(f"segment boundaries must be >= 0, got {list(self.boundaries)}")
+
+
+@dataclass(frozen=True)
+class ServoParams:
+    """PD visual-servo gains (SPEC §7): ``r = kp·e + kd·de/dt`` with the error ``e`` in pixels.
+
+    Attributes
+    ----------
+    yaw_kp : float
+        Proportional yaw gain, rad/s per pixel of horizontal error.
+    yaw_kd : float
+        Derivative yaw gain, rad per pixel (rad/s per px/s).
+    pitch_kp, pitch_kd : float
+        The same for pitch on the vertical error; 0 disables the pitch command (the paper steers yaw only).
+    """
+
+    yaw_kp: float = 0.002
+    yaw_kd: float = 0.0002
+    pitch_kp: float = 0.0
+    pitch_kd: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("yaw_kp", "yaw_kd", "pitch_kp", "pitch_kd"):
+            if not math.isfinite(getattr(self, name)):
+                raise ValueError(f"servo gain {name} must be finite, got {getattr(self, name)!r}")
+
+
+ANALYSIS_RULES = ("paper", "contribution", "individual")
+ANALYSIS_TASKS = ("rot2", "yaw", "full6")
+
+
+@dataclass(frozen=True)
+class AnalysisParams:
+    """Every parameter of ``pgv analyze``; recorded in full in the run manifest.
+
+    Attributes
+    ----------
+    attention, superpixels, tracking, mask, servo
+        The stages' parameters.
+    rule : str
+        Vertex classification rule (Section IV-A; see :mod:`perceptibility.classify`).
+    task : str
+        Task space of the interaction matrix: ``rot2`` (Eq. 3 corrected; the paper's field setting),
+        ``yaw`` or ``full6`` (Eq. 2; needs ``depth_m``).
+    depth_m : float, optional
+        Depth of every FOA in metres, for ``full6``.
+    hfov_deg : float
+        Horizontal field of view assumed when ``focal_px`` is not given.
+    focal_px : float, optional
+        Focal length in pixels (overrides ``hfov_deg``).
+    stride : int
+        Analyze every ``stride``-th frame.
+    start : int
+        First frame analyzed (0-based).
+    end : int, optional
+        Frame before which analysis stops (exclusive); ``None`` for the end of the video.
+    """
+
+    attention: AttentionParams = field(default_factory=AttentionParams)
+    superpixels: SuperpixelParams = field(default_factory=SuperpixelParams)
+    tracking: TrackingParams = field(default_factory=TrackingParams)
+    mask: MaskParams = field(default_factory=MaskParams)
+    servo: ServoParams = field(default_factory=ServoParams)
+    rule: str = "paper"
+    task: str = "rot2"
+    depth_m: float | None = None
+    hfov_deg: float = 90.0
+    focal_px: float | None = None
+    stride: int = 1
+    start: int = 0
+    end: int | None = None
+
+    def __post_init__(self) -> None:
+        if self.rule not in ANALYSIS_RULES:
+            raise ValueError(f"rule must be one of {', '.join(ANALYSIS_RULES)}; got {self.rule!r}")
+        if self.task not in ANALYSIS_TASKS:
+            raise ValueError(f"task must be one of {', '.join(ANALYSIS_TASKS)}; got {self.task!r}")
+        if self.task == "full6" and (self.depth_m is None or not self.depth_m > 0):
+            raise ValueError("task full6 needs a positive --depth in metres")
+        if self.depth_m is not None and not (math.isfinite(self.depth_m) and self.depth_m > 0):
+            raise ValueError(f"depth must be a positive number of metres, got {self.depth_m!r}")
+        if not (0.0 < self.hfov_deg < 180.0):
+            raise ValueError(f"hfov must be in (0, 180) degrees, got {self.hfov_deg!r}")
+        if self.focal_px is not None and not (math.isfinite(self.focal_px) and self.focal_px > 0):
+            raise ValueError(f"focal must be a positive number of pixels, got {self.focal_px!r}")
+        if self.stride < 1:
+            raise ValueError(f"stride must be >= 1, got {self.stride}")
+        if self.start < 0:
+            raise ValueError(f"start must be >= 0, got {self.start}")
+        if self.end is not None and self.end <= self.start:
+            raise ValueError(f"end ({self.end}) must be greater than start ({self.start})")
+
+    @classmethod
+    def from_options(cls, **options: Any) -> AnalysisParams:
+        """Build from command-line style keywords; ``None`` keeps the default.
+
+        Keywords: ``n_foas``, ``rule``, ``task``, ``depth_m``, ``hfov_deg``, ``focal_px``, ``boundaries``
+        (a ``(values, in_seconds)`` pair from :func:`parse_boundaries`), ``scales``, ``growth``, ``stride``,
+        ``start``, ``end``, ``yaw_kp``, ``yaw_kd``, ``pitch_kp``, ``pitch_kd``.
+        """
+        given = {k: v for k, v in options.items() if v is not None}
+        base = cls()
+        tracking = base.tracking
+        if "n_foas" in given:
+            tracking = replace(tracking, n_foas=int(given.pop("n_foas")))
+        mask_kw: dict[str, Any] = {}
+        if "boundaries" in given:
+            values, in_seconds = given.pop("boundaries")
+            mask_kw.update(boundaries=tuple(values), boundaries_in_seconds=in_seconds)
+        if "scales" in given:
+            mask_kw["scales"] = tuple(given.pop("scales"))
+        if "growth" in given:
+            mask_kw["growth"] = given.pop("growth")
+        if "boundaries" in mask_kw and "scales" not in mask_kw and len(mask_kw["boundaries"]) != len(base.mask.scales):
+            raise ValueError(f"{len(mask_kw['boundaries'])} segment boundaries need as many --scales")
+        servo_kw = {k: float(given.pop(k)) for k in ("yaw_kp", "yaw_kd", "pitch_kp", "pitch_kd") if k in given}
+        return cls(
+            tracking=tracking,
+            mask=replace(base.mask, **mask_kw),
+            servo=replace(base.servo, **servo_kw),
+            **given,
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        """Every parameter as plain JSON types (tuples become lists)."""
+        return json.loads(json.dumps(asdict(self)))
+
+
+def parse_scales(text: str) -> tuple[float, ...]:
+    """Parse ``"1/3,1/2,1"`` or ``"0.33,0.5,1"`` into mask scales."""
+    out = []
+    for part in (p.strip() for p in str(text).split(",")):
+        try:
+            if "/" in part:
+                num, den = part.split("/", 1)
+                out.append(float(num) / float(den))
+            else:
+                out.append(float(part))
+        except (ValueError, ZeroDivisionError):
+            raise ValueError(f"cannot read mask scale {part!r} (use e.g. '1/3,1/2,1')") from None
+    return tuple(out)
+
+
+def parse_boundaries(text: str) -> tuple[tuple[float, ...], bool]:
+    """Parse segment starts ``"0,80,160"`` (frames) or ``"0s,4s,8s"`` (seconds) -> (values, in_seconds)."""
+    parts = [p.strip() for p in str(text).split(",") if p.strip()]
+    in_seconds = all(p.endswith("s") for p in parts)
+    if not in_seconds and any(p.endswith("s") for p in parts):
+        raise ValueError(f"segment boundaries mix frames and seconds: {text!r}")
+    try:
+        values = tuple(float(p[:-1] if in_seconds else p) for p in parts)
+    except ValueError:
+        raise ValueError(f"cannot read segment boundaries {text!r} (use e.g. '0,80,160' or '0s,4s,8s')") from None
+    if not in_seconds and any(v != int(v) for v in values):
+        raise ValueError(f"segment boundaries in frames must be integers: {text!r}")
+    return values, in_seconds

@@ -1,0 +1,260 @@
+"""The per-frame analysis (SPEC §1): mask → attention → tracking → classification → replacement → servo.
+
+:class:`Analyzer` is a plain stateful object: feed it frames in order with :meth:`Analyzer.process` and it
+returns one :class:`FrameResult` per frame, a small dataclass of parallel arrays. It does no file or video
+I/O; :mod:`reports.run` streams its results into the run folder.
+
+Order of operations within frame ``t``:
+
+1. the mask box of frame ``t`` (:class:`perceptibility.mask.MaskSchedule`);
+2. saliency and superpixel candidates in the mask (:mod:`perceptibility.superpixels`, SPEC §4);
+3. the tracker matches the FOAs of frame ``t − 1`` (including the replacements made there) to the
+   candidates (SPEC §5); lost FOAs drop out;
+4. the convex hull of the matched FOAs is classified (Section IV-A); the frame's rows report these FOAs,
+   with their vertex and removed flags;
+5. the servo error is the hull centre of the FOAs that were kept (not removed) minus the principal point;
+   the PD law turns it into a yaw-rate (and pitch-rate) command (SPEC §7);
+6. removed and lost FOAs are replaced by candidates nearest the most relevant point (SPEC §5.3); the
+   replacements are reported from frame ``t + 1`` on, flagged ``is_new`` there.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from perceptibility.camera import Camera
+from perceptibility.classify import Classification, classify_vertices
+from perceptibility.hull import hull_centre
+from perceptibility.mask import MaskSchedule
+from perceptibility.params import AnalysisParams
+from perceptibility.servo import PitchServo, YawServo, servo_error
+from perceptibility.superpixels import find_candidates
+from perceptibility.tracking import FoaTracker
+
+__all__ = ["Analyzer", "FrameResult"]
+
+
+@dataclass(frozen=True)
+class FrameResult:
+    """Everything pgv reports for one analyzed frame; arrays are parallel over the frame's FOAs.
+
+    Attributes
+    ----------
+    frame : int
+        Frame index in the video (0-based).
+    time_s : float
+        Presentation time, seconds.
+    segment : int
+        1-based segment number.
+    mask_scale : float
+        Mask side as a fraction of the image side.
+    mask_box : tuple of int
+        ``(x0, y0, x1, y1)`` pixels, x1/y1 exclusive.
+    ids : (n,) ndarray, int64
+        FOA ids.
+    xy : (n, 2) ndarray, float, pixels (x, y), origin top-left.
+    saliency : (n,) ndarray, float, in [0, 1].
+    perceptibility : (n,) ndarray, float
+        Individual perceptibility of each FOA (px^m).
+    perceptibility_without : (n,) ndarray, float
+        Overall perceptibility without the FOA, for hull vertices; NaN for the others.
+    is_vertex, removed, is_new : (n,) ndarray, bool
+    overall : float
+        Overall perceptibility of the n FOAs.
+    threshold : float
+        Section IV-A step 3 threshold; NaN when the frame was not classified.
+    status : str
+        ``"ok"`` or why the frame was not classified (see :mod:`perceptibility.classify`).
+    classified : bool
+        Whether the vertices were classified (``"tied"`` frames were, with nothing removed).
+    hull_centre : (2,) ndarray, float, pixels
+        Centre used for the servo error (NaN when there is no FOA).
+    error_px : (2,) ndarray, float, pixels
+        ``hull_centre − (cx, cy)``.
+    error_deg : (2,) ndarray, float, degrees
+    yaw_rate, pitch_rate : float
+        PD commands, rad/s (sign convention in :mod:`perceptibility.servo`).
+    n_lost, n_candidates : int
+    most_relevant : (2,) ndarray, float, pixels
+        The top-saliency candidate (NaN when there is none).
+    """
+
+    frame: int
+    time_s: float
+    segment: int
+    mask_scale: float
+    mask_box: tuple[int, int, int, int]
+    ids: NDArray[np.int64]
+    xy: NDArray[np.float64]
+    saliency: NDArray[np.float64]
+    perceptibility: NDArray[np.float64]
+    perceptibility_without: NDArray[np.float64]
+    is_vertex: NDArray[np.bool_]
+    removed: NDArray[np.bool_]
+    is_new: NDArray[np.bool_]
+    overall: float
+    threshold: float
+    status: str
+    classified: bool
+    hull_centre: NDArray[np.float64]
+    error_px: NDArray[np.float64]
+    error_deg: NDArray[np.float64]
+    yaw_rate: float
+    pitch_rate: float
+    n_lost: int
+    n_candidates: int
+    most_relevant: NDArray[np.float64]
+
+    @property
+    def n_foas(self) -> int:
+        """Number of FOAs reported at this frame."""
+        return int(self.ids.size)
+
+    @property
+    def n_new(self) -> int:
+        """Number of FOAs created for this frame."""
+        return int(self.is_new.sum())
+
+
+_STAGES = ("attention", "tracking", "classification", "servo")
+
+
+class Analyzer:
+    """Run the paper's method frame by frame.
+
+    Parameters
+    ----------
+    camera : Camera
+        Intrinsics of the video's frames.
+    params : AnalysisParams
+        Every parameter of the analysis.
+    schedule : MaskSchedule
+        Segments and mask scales, indexed by the position of the frame among the analyzed frames.
+    """
+
+    def __init__(self, camera: Camera, params: AnalysisParams, schedule: MaskSchedule) -> None:
+        self.camera = camera
+        self.params = params
+        self.schedule = schedule
+        self.tracker = FoaTracker(params.tracking)
+        self.yaw = YawServo(kp=params.servo.yaw_kp, kd=params.servo.yaw_kd)
+        self.pitch = PitchServo(kp=params.servo.pitch_kp, kd=params.servo.pitch_kd)
+        self._depths = None
+        self._last_time: float | None = None
+        self._pending_new = np.empty(0, dtype=np.int64)
+        self._frames_without_candidates = 0
+        self._frames_unclassified = 0
+        self.timings: dict[str, float] = dict.fromkeys(_STAGES, 0.0)
+
+    def _depths_for(self, n: int) -> NDArray[np.float64] | None:
+        if self.params.task != "full6":
+            return None
+        return np.full(n, float(self.params.depth_m))
+
+    def process(self, frame_bgr: NDArray[np.uint8], position: int, time_s: float, *,
+                source_frame: int | None = None) -> FrameResult:
+        """Analyze one frame.
+
+        Parameters
+        ----------
+        frame_bgr : (H, W, 3) ndarray, uint8, BGR
+        position : int
+            0-based position of the frame among the analyzed frames (indexes the mask schedule).
+        time_s : float
+            Presentation time in seconds (drives the servo's derivative).
+        source_frame : int, optional
+            Frame index in the video (differs from ``position`` with ``--stride``/``--start``).
+        """
+        t0 = time.perf_counter()
+        cam = self.camera
+        segment = self.schedule.segment_of(position)
+        scale = self.schedule.scale_at(position)
+        box = self.schedule.box_at(position, cam.width, cam.height)
+        candidates = find_candidates(
+            frame_bgr, box, attention_params=self.params.attention, superpixel_params=self.params.superpixels
+        )
+        t1 = time.perf_counter()
+        gray = cv2.cvtColor(frame_bgr, cv2.COLOR_BGR2GRAY)
+        foas = self.tracker.update(candidates, gray=gray)
+        t2 = time.perf_counter()
+
+        n = foas.ids.size
+        cls: Classification = classify_vertices(
+            foas.xy, cam, rule=self.params.rule, task=self.params.task, depths=self._depths_for(n)
+        )
+        removed = np.zeros(n, dtype=bool)
+        removed[cls.removed] = True
+        is_vertex = np.zeros(n, dtype=bool)
+        is_vertex[cls.vertices] = True
+        without = np.full(n, np.nan)
+        without[cls.vertices] = cls.perceptibility_without
+        t3 = time.perf_counter()
+
+        kept = foas.xy[~removed]
+        centre = hull_centre(kept if kept.shape[0] >= 1 else foas.xy)
+        error = servo_error(centre, cam)
+        error_px, error_rad = np.asarray(error.px, dtype=float), np.asarray(error.rad, dtype=float)
+        dt = None if self._last_time is None else time_s - self._last_time
+        if np.all(np.isfinite(error_px)) and (dt is None or dt > 0):
+            yaw_rate = self.yaw.step(float(error_px[0]), dt if dt is not None else 1.0)
+            pitch_rate = self.pitch.step(float(error_px[1]), dt if dt is not None else 1.0)
+        else:
+            yaw_rate = pitch_rate = 0.0
+        self._last_time = time_s
+        t4 = time.perf_counter()
+
+        is_new = foas.is_new | np.isin(foas.ids, self._pending_new)
+        replaced = self.tracker.replace(foas.ids[removed], candidates)
+        self._pending_new = replaced.new_ids
+        if candidates.xy.shape[0] == 0:
+            self._frames_without_candidates += 1
+        if not cls.classified:
+            self._frames_unclassified += 1
+        t5 = time.perf_counter()
+
+        self.timings["attention"] += t1 - t0
+        self.timings["tracking"] += (t2 - t1) + (t5 - t4)
+        self.timings["classification"] += t3 - t2
+        self.timings["servo"] += t4 - t3
+        most = candidates.xy[0] if candidates.xy.shape[0] else np.full(2, np.nan)
+        return FrameResult(
+            frame=position if source_frame is None else source_frame,
+            time_s=time_s,
+            segment=segment.index,
+            mask_scale=scale,
+            mask_box=box,
+            ids=foas.ids,
+            xy=foas.xy,
+            saliency=foas.saliency,
+            perceptibility=cls.individual,
+            perceptibility_without=without,
+            is_vertex=is_vertex,
+            removed=removed,
+            is_new=is_new,
+            overall=cls.overall,
+            threshold=cls.threshold,
+            status=cls.status,
+            classified=bool(cls.classified),
+            hull_centre=centre,
+            error_px=error_px,
+            error_deg=np.degrees(error_rad),
+            yaw_rate=float(yaw_rate),
+            pitch_rate=float(pitch_rate),
+            n_lost=int(foas.lost_ids.size),
+            n_candidates=int(candidates.xy.shape[0]),
+            most_relevant=np.asarray(most, dtype=float),
+        )
+
+    def warnings(self) -> list[str]:
+        """Conditions worth a line in the manifest (valid but poor input)."""
+        out = []
+        if self._frames_without_candidates:
+            out.append(f"{self._frames_without_candidates} frame(s) had no salient candidate point")
+        if self._frames_unclassified:
+            out.append(f"{self._frames_unclassified} frame(s) could not be classified (see the status column)")
+        return out

@@ -1,0 +1,364 @@
+"""Focus-of-attention (FOA) tracking: N points matched frame to frame by colour and position (SPEC §5).
+
+:class:`FoaTracker` is a plain stateful object (no I/O, no drawing). Per frame, after
+:func:`perceptibility.superpixels.find_candidates`:
+
+1. ``update(candidates, gray)`` matches the previous FOAs to the new candidates. The cost of a pair is
+   ``colour_weight · |Δ tanh(colour)| / colour_scale + position_weight · |Δxy| / (position_scale_steps · step)``,
+   colour in stretched lαβ (units of the frame's colour band), ``step`` the superpixel grid step in pixels. The
+   tanh keeps in-band colours as they are and saturates outliers: a rare warm target's stretched colour is large
+   and swings with its superpixel's mix of target and background, yet it stays "very warm". The one-to-one
+   assignment of least total cost comes from ``scipy.optimize.linear_sum_assignment`` (Hungarian); a pair above
+   ``gate`` is no match and an unmatched FOA is lost; IDs are stable while matched (paper Section II, after
+   Maldonado-Ramírez & Torres-Méndez 2016, extended to several FOAs). When no FOA is left (the first frame), the
+   top candidates are taken in decreasing saliency with ``min_spacing_px`` between them (inhibition of return).
+2. The caller classifies the FOAs (SPEC §3), then ``replace(removed_ids, candidates)`` drops the removed FOAs and
+   fills the set back to ``n_foas`` with unused candidates closest to the most relevant point, again with the
+   minimum spacing (SPEC §5.3, paper Section V). New FOAs get new, increasing IDs, never reused. Call it every
+   frame, with no IDs when nothing was classified: it also replaces the FOAs lost in step 1.
+
+Only candidates with saliency at least ``min_saliency_fraction`` of the frame's top candidate may become FOAs,
+and a FOA whose position leaves the mask's ROI is lost, so FOAs stay on the salient target.
+
+pgv's extension of the paper: sub-pixel positions
+-------------------------------------------------
+Superpixel centroids jitter by a fair fraction of a superpixel as the segmentation changes from frame to frame,
+which would swamp the perceptibility of the FOAs' motion. So when the caller passes ``gray`` — the **full-frame**
+grayscale image, same pixel grid as the candidates, halved internally until its longer side is at most
+``lk_max_side`` — each FOA's new position is predicted by pyramidal Lucas–Kanade (``cv2.calcOpticalFlowPyrLK``,
+Bouguet 2001) from the previous frame, which the tracker keeps, and checked by tracking it back (forward–backward
+error at most ``lk_fb_max_px``; Kalal, Mikolajczyk & Matas 2010). The predicted position enters the position term
+of the matching cost; the identity stays descriptor-based, as in the paper; a matched FOA *reports* the LK
+position, so it follows the physical point instead of the centroid. If LK fails for a matched FOA, it moves to its
+candidate's centroid (``lk_fallback_to_candidate``) or is lost. A matched FOA's colour descriptor follows its
+candidate's with rate ``colour_smoothing``. Without ``gray``, positions are the matched centroids (the paper's
+method). Everything is deterministic.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import linear_sum_assignment
+from scipy.spatial.distance import cdist
+
+from perceptibility.params import TrackingParams
+from perceptibility.superpixels import Candidates
+
+__all__ = ["FoaSet", "FoaTracker"]
+
+# Cost given to gated pairs so the assignment first maximizes the number of valid matches.
+_NO_MATCH = 1e9
+
+
+@dataclass(frozen=True, eq=False)
+class FoaSet:
+    """The FOAs of one frame, as parallel arrays (read-only).
+
+    Attributes
+    ----------
+    ids : (n,) ndarray, int64
+        Stable identities, increasing with creation time.
+    xy : (n, 2) ndarray, float64, pixels (x, y), origin top-left, of the full frame
+    colour : (n, 3) ndarray, float32
+        Colour descriptor, stretched lαβ.
+    saliency : (n,) ndarray, float32, in [0, 1]
+        Mean saliency of the superpixel each FOA was matched to (or created from) this frame.
+    is_new : (n,) ndarray, bool
+        Created this frame (initialization or replacement).
+    refined : (n,) ndarray, bool
+        Position from Lucas–Kanade this frame (False: a superpixel centroid).
+    lost_ids : (k,) ndarray, int64
+        FOAs lost this frame: unmatched, beyond the gate, out of the ROI, or LK failure without fallback.
+    removed_ids : (r,) ndarray, int64
+        FOAs removed by :meth:`FoaTracker.replace` this frame (classification, SPEC §5.3).
+    """
+
+    ids: NDArray[np.int64]
+    xy: NDArray[np.float64]
+    colour: NDArray[np.float32]
+    saliency: NDArray[np.float32]
+    is_new: NDArray[np.bool_]
+    refined: NDArray[np.bool_]
+    lost_ids: NDArray[np.int64]
+    removed_ids: NDArray[np.int64]
+
+    def __post_init__(self) -> None:
+        for name in ("ids", "xy", "colour", "saliency", "is_new", "refined", "lost_ids", "removed_ids"):
+            getattr(self, name).setflags(write=False)
+
+    def __len__(self) -> int:
+        return int(self.ids.shape[0])
+
+    @property
+    def new_ids(self) -> NDArray[np.int64]:
+        """IDs of the FOAs created this frame, ``ids[is_new]``."""
+        return self.ids[self.is_new]
+
+    @classmethod
+    def empty(cls) -> FoaSet:
+        """A set with no FOAs."""
+        return _foa_set(np.empty(0, np.int64), np.empty((0, 2)), np.empty((0, 3), np.float32), np.empty(0, np.float32))
+
+    def subset(self, keep: NDArray[np.bool_], *, removed_ids: NDArray[np.int64] | None = None) -> FoaSet:
+        """The FOAs where ``keep`` is True, same lost IDs; ``removed_ids`` replaces the removed ones if given."""
+        return FoaSet(
+            ids=self.ids[keep],
+            xy=self.xy[keep],
+            colour=self.colour[keep],
+            saliency=self.saliency[keep],
+            is_new=self.is_new[keep],
+            refined=self.refined[keep],
+            lost_ids=self.lost_ids.copy(),
+            removed_ids=self.removed_ids.copy() if removed_ids is None else removed_ids,
+        )
+
+
+def _foa_set(
+    ids: NDArray[np.int64],
+    xy: NDArray[np.float64],
+    colour: NDArray[np.float32],
+    saliency: NDArray[np.float32],
+    *,
+    is_new: NDArray[np.bool_] | None = None,
+    refined: NDArray[np.bool_] | None = None,
+    lost_ids: NDArray[np.int64] | None = None,
+) -> FoaSet:
+    n = ids.shape[0]
+    return FoaSet(
+        ids=np.asarray(ids, np.int64),
+        xy=np.asarray(xy, np.float64).reshape(n, 2),
+        colour=np.asarray(colour, np.float32).reshape(n, 3),
+        saliency=np.asarray(saliency, np.float32),
+        is_new=np.zeros(n, bool) if is_new is None else is_new,
+        refined=np.zeros(n, bool) if refined is None else refined,
+        lost_ids=np.empty(0, np.int64) if lost_ids is None else np.asarray(lost_ids, np.int64),
+        removed_ids=np.empty(0, np.int64),
+    )
+
+
+class FoaTracker:
+    """N FOAs tracked over a video by colour + position matching with LK refinement (module docstring).
+
+    Parameters
+    ----------
+    params : TrackingParams, optional
+        Defaults to ``TrackingParams()``.
+
+    Examples
+    --------
+    >>> tracker = FoaTracker()
+    >>> for frame, roi in frames_and_rois:                      # doctest: +SKIP
+    ...     candidates = find_candidates(frame, roi)
+    ...     foas = tracker.update(candidates, gray=cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY))
+    ...     removed = classify(foas)                            # SPEC §3, the caller's
+    ...     foas = tracker.replace(removed, candidates)
+    """
+
+    def __init__(self, params: TrackingParams | None = None) -> None:
+        self.params = TrackingParams() if params is None else params
+        self._foas = FoaSet.empty()
+        self._next_id = 0
+        self._lk_image: NDArray[np.uint8] | None = None
+        self._lk_scale = 1
+        self._candidates: Candidates | None = None
+        self._used = np.empty(0, np.intp)
+
+    @property
+    def foas(self) -> FoaSet:
+        """The current FOAs (after the last :meth:`update` or :meth:`replace`)."""
+        return self._foas
+
+    def update(self, candidates: Candidates, gray: NDArray[np.uint8] | None = None) -> FoaSet:
+        """Match the FOAs to this frame's candidates (module docstring, step 1).
+
+        Parameters
+        ----------
+        candidates : Candidates
+            This frame's candidates (:func:`perceptibility.superpixels.find_candidates`).
+        gray : (H, W) ndarray, uint8, optional
+            This frame's full-frame grayscale image; enables the Lucas–Kanade refinement.
+
+        Returns
+        -------
+        FoaSet
+            The matched FOAs (IDs kept), or freshly initialized ones when none was left; ``lost_ids`` lists
+            the FOAs lost this frame.
+
+        Raises
+        ------
+        ValueError
+            If ``gray`` is not a 2-D uint8 image.
+        """
+        p = self.params
+        lk_image = None if gray is None else self._to_lk_image(gray)
+        previous = self._foas
+        lk_active = lk_image is not None and self._lk_image is not None and self._lk_image.shape == lk_image.shape
+        predicted, tracked = previous.xy, np.zeros(len(previous), bool)
+        if lk_active:
+            predicted, tracked = self._track(self._lk_image, lk_image, previous.xy)
+        self._lk_image = lk_image
+
+        rows, cols = self._match(previous, predicted, candidates)
+        new_xy = np.where(tracked[rows, None], predicted[rows], candidates.xy[cols])
+        alive = candidates.contains(new_xy) & (tracked[rows] | p.lk_fallback_to_candidate | (not lk_active))
+        if len(candidates):
+            # Attention has moved on from a FOA whose superpixel is no longer salient: it is lost too.
+            alive &= candidates.saliency[cols] >= p.keep_saliency_fraction * float(candidates.saliency.max())
+        rows, cols, new_xy = rows[alive], cols[alive], new_xy[alive]
+        kept = np.zeros(len(previous), bool)
+        kept[rows] = True
+        colour = (1.0 - p.colour_smoothing) * previous.colour[rows] + p.colour_smoothing * candidates.colour[cols]
+        foas = _foa_set(
+            previous.ids[rows],
+            new_xy,
+            colour,
+            candidates.saliency[cols],
+            refined=tracked[rows],
+            lost_ids=previous.ids[~kept],
+        )
+        if len(foas) == 0:  # first frame, or everything lost: start again from the most salient candidates
+            cols = self._pick(candidates, np.argsort(-candidates.saliency, kind="stable"), foas.xy)
+            foas = self._append(foas, candidates, cols)
+        self._candidates, self._used = candidates, cols
+        self._foas = foas
+        return foas
+
+    def replace(self, remove_ids: Iterable[int], candidates: Candidates) -> FoaSet:
+        """Remove FOAs and refill the set to ``n_foas`` near the most relevant point (SPEC §5.3).
+
+        Parameters
+        ----------
+        remove_ids : iterable of int
+            IDs of current FOAs to remove (the classified vertices; may be empty).
+        candidates : Candidates
+            The same candidates as given to this frame's :meth:`update`; those already matched are not reused.
+
+        Returns
+        -------
+        FoaSet
+            Kept FOAs followed by the new ones (``is_new``); ``removed_ids`` lists the removed FOAs and
+            ``lost_ids`` is carried over from :meth:`update`.
+
+        Raises
+        ------
+        ValueError
+            If an ID is not a current FOA.
+        """
+        remove = {int(i) for i in remove_ids}
+        current = self._foas.ids.tolist()
+        unknown = remove.difference(current)
+        if unknown:
+            raise ValueError(f"remove_ids {sorted(unknown)} are not current FOAs (current: {current})")
+        kept = self._foas.subset(
+            np.array([i not in remove for i in current], bool), removed_ids=np.array(sorted(remove), np.int64)
+        )
+        used = self._used if candidates is self._candidates else np.empty(0, np.intp)
+        free = np.ones(len(candidates), bool)
+        free[used] = False
+        unused = np.flatnonzero(free)
+        if len(candidates):
+            distance = np.linalg.norm(candidates.xy[unused] - candidates.xy[0], axis=1)
+            chosen = self._pick(candidates, unused[np.argsort(distance, kind="stable")], kept.xy)
+            self._used = np.concatenate([used, chosen])
+            self._candidates = candidates
+            kept = self._append(kept, candidates, chosen)
+        self._foas = kept
+        return kept
+
+    def _to_lk_image(self, gray: NDArray[np.uint8]) -> NDArray[np.uint8]:
+        """The grayscale frame halved (2 × 2 means) until its longer side is at most ``lk_max_side``."""
+        if gray.ndim != 2 or gray.dtype != np.uint8 or gray.size == 0:
+            raise ValueError(f"gray must be a non-empty (H, W) uint8 image, got {gray.shape} {gray.dtype}")
+        scale = 1
+        image = gray
+        while max(image.shape) > self.params.lk_max_side and min(image.shape) >= 2:
+            h, w = image.shape[0] // 2, image.shape[1] // 2
+            image = cv2.resize(image[: 2 * h, : 2 * w], (w, h), interpolation=cv2.INTER_AREA)
+            scale *= 2
+        self._lk_scale = scale
+        return image.copy() if image is gray else image
+
+    def _track(
+        self, previous: NDArray[np.uint8], current: NDArray[np.uint8], xy: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        """Forward–backward pyramidal LK of full-frame points; returns new positions and which are reliable."""
+        p = self.params
+        if xy.shape[0] == 0:
+            return xy, np.zeros(0, bool)
+        s = self._lk_scale
+        points = (xy + 0.5) / s - 0.5  # pixel centres of the halved image (2 × 2 means)
+        # LK only reads around the points: crop both frames to the points' box plus the search range.
+        h, w = current.shape
+        margin = p.lk_window * 2**p.lk_levels
+        x0, y0 = np.maximum(np.floor(points.min(axis=0)).astype(int) - margin, 0)
+        x1, y1 = np.minimum(np.ceil(points.max(axis=0)).astype(int) + margin + 1, (w, h))
+        offset = np.array([x0, y0], np.float32)
+        start = (points - offset).astype(np.float32).reshape(-1, 1, 2)
+        window = (p.lk_window, p.lk_window)
+        before, after = previous[y0:y1, x0:x1], current[y0:y1, x0:x1]
+        forward, ok_f, _ = cv2.calcOpticalFlowPyrLK(before, after, start, None, winSize=window, maxLevel=p.lk_levels)
+        back, ok_b, _ = cv2.calcOpticalFlowPyrLK(after, before, forward, None, winSize=window, maxLevel=p.lk_levels)
+        fb_error = np.linalg.norm((back - start).reshape(-1, 2), axis=1) * s
+        new_xy = (forward.reshape(-1, 2).astype(np.float64) + offset + 0.5) * s - 0.5
+        ok = (ok_f.ravel() == 1) & (ok_b.ravel() == 1) & (fb_error <= p.lk_fb_max_px) & np.isfinite(new_xy).all(axis=1)
+        return np.where(ok[:, None], new_xy, xy), ok
+
+    def _match(
+        self, previous: FoaSet, predicted: NDArray[np.float64], candidates: Candidates
+    ) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+        """Gated one-to-one assignment of FOAs (rows) to candidates (columns) by the colour + position cost."""
+        p = self.params
+        if len(previous) == 0 or len(candidates) == 0:
+            return np.empty(0, np.intp), np.empty(0, np.intp)
+        colour = cdist(np.tanh(previous.colour), np.tanh(candidates.colour))
+        position = cdist(predicted, candidates.xy)
+        cost = p.colour_weight * colour / p.colour_scale + p.position_weight * position / (
+            p.position_scale_steps * candidates.step_px
+        )
+        gated = np.where(cost <= p.gate, cost, _NO_MATCH)
+        rows, cols = linear_sum_assignment(gated)
+        valid = gated[rows, cols] < _NO_MATCH
+        return rows[valid], cols[valid]
+
+    def _pick(self, candidates: Candidates, order: NDArray[np.intp], occupied: NDArray[np.float64]) -> NDArray[np.intp]:
+        """Greedily take eligible candidates in ``order``, each ``min_spacing_px`` from all taken and occupied."""
+        p = self.params
+        wanted = p.n_foas - occupied.shape[0]
+        if wanted <= 0 or len(candidates) == 0:
+            return np.empty(0, np.intp)
+        threshold = p.min_saliency_fraction * float(candidates.saliency.max())
+        order = order[(candidates.saliency[order] >= threshold) & (candidates.saliency[order] > 0)]
+        points = candidates.xy[order]
+        spacing2 = p.min_spacing_px**2
+        free = np.ones(order.shape[0], bool)
+        if occupied.shape[0]:
+            free &= (((points[:, None, :] - occupied[None, :, :]) ** 2).sum(axis=2) >= spacing2).all(axis=1)
+        chosen: list[int] = []
+        for k in np.flatnonzero(free):
+            if not free[k]:
+                continue
+            chosen.append(int(order[k]))
+            if len(chosen) == wanted:
+                break
+            free &= ((points - points[k]) ** 2).sum(axis=1) >= spacing2
+        return np.array(chosen, np.intp)
+
+    def _append(self, foas: FoaSet, candidates: Candidates, chosen: NDArray[np.intp]) -> FoaSet:
+        """``foas`` followed by new FOAs at the ``chosen`` candidates, with fresh IDs."""
+        ids = np.arange(self._next_id, self._next_id + chosen.shape[0], dtype=np.int64)
+        self._next_id += chosen.shape[0]
+        return FoaSet(
+            ids=np.concatenate([foas.ids, ids]),
+            xy=np.concatenate([foas.xy, candidates.xy[chosen]]),
+            colour=np.concatenate([foas.colour, candidates.colour[chosen]]),
+            saliency=np.concatenate([foas.saliency, candidates.saliency[chosen]]),
+            is_new=np.concatenate([foas.is_new, np.ones(chosen.shape[0], bool)]),
+            refined=np.concatenate([foas.refined, np.zeros(chosen.shape[0], bool)]),
+            lost_ids=foas.lost_ids.copy(),
+            removed_ids=foas.removed_ids.copy(),
+        )

@@ -1,0 +1,359 @@
+"""Evaluate a run folder against its dive's truth file (SPEC §10, ``pgv evaluate``), per segment and overall.
+
+:func:`evaluate_run` reads a complete run (:func:`reports.figures.load_run`) and a truth
+(:func:`reports.truth.read_truth`), checks that they belong together, computes every metric of
+:mod:`perceptibility.evaluation` row by row on the whole run, and aggregates them over each segment's rows and
+frames and over the whole run. :func:`write_evaluation` writes the result as ``RUN/evaluation.json``;
+:func:`format_report` renders it as a table.
+
+Choices (each metric is defined in :mod:`perceptibility.evaluation`):
+
+* Rows are computed on the whole run and then selected by segment, so a track that crosses a segment boundary
+  keeps its first plane point and its velocity; a segment's track lengths count its own rows only.
+* Rates are per analyzed frame (the frames in ``overall.csv``); exit horizons are in video frames.
+* Every rule is recomputed on each frame's FOAs with the run's intrinsics and task (or ``task``); ``full6`` takes
+  each FOA's depth from the truth. The FOAs themselves are those of the run's own rule (``parameters.rule``),
+  whose removals decided which FOAs were replaced: the other rules are scored on the same frames, not on the
+  run they would have produced.
+* The rules and the velocity predictor are scored on the hull-vertex rows (what the rules classify), and the
+  velocity predictor also on all rows.
+* The servo metrics use the truth's intrinsics (the true angles), over the analyzed frames.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from numpy.typing import NDArray
+
+from perceptibility.camera import Camera
+from perceptibility.classify import RULES
+from perceptibility.evaluation import (
+    DEFAULT_HORIZON_FRAMES,
+    DEFAULT_SWITCH_TOLERANCE_PX,
+    DEFAULT_VELOCITY_WINDOW,
+    classify_rows,
+    frames_to_exit,
+    identity_switches,
+    on_target,
+    prediction_scores,
+    target_offsets,
+    track_errors,
+    track_lengths,
+    velocity_frames_to_exit,
+)
+from perceptibility.jacobian import TASKS
+from perceptibility.synthetic import depth_at_pixels
+from pgv.errors import InputError, UsageError
+from reports.atomic import write_text_atomic
+from reports.figures import RunData, load_run
+from reports.truth import DiveTruth, read_truth
+
+__all__ = ["EVALUATION_NAME", "PREDICTORS", "evaluate_run", "evaluation_json", "format_report", "write_evaluation"]
+
+#: File written into the run folder.
+EVALUATION_NAME = "evaluation.json"
+#: Format version of evaluation.json, bumped when a field changes meaning.
+EVALUATION_FORMAT = 1
+#: The predictors of "leaves the field of view within K frames": the rules and the velocity predictor.
+PREDICTORS = (*RULES, "velocity")
+_FPS_RTOL = 1e-3
+
+
+def _check_together(run: RunData, truth: DiveTruth, truth_path: Path) -> None:
+    """Raise :class:`InputError` (one line) unless the run analyzed the video the truth describes."""
+    video = run.manifest["input"]
+    name = str(video.get("name") or Path(str(video["path"])).name)
+    where = f"{truth_path} does not belong to run {run.path}"
+    if truth.video != name:
+        raise InputError(f"{where}: it is the truth of {truth.video}, the run analyzed {name}")
+    size, truth_size = run.image_size, (truth.camera.width, truth.camera.height)
+    if size != truth_size:
+        raise InputError(
+            f"{where}: frames are {truth_size[0]}x{truth_size[1]} in the truth, {size[0]}x{size[1]} in the run"
+        )
+    if int(video["frames"]) != len(truth):
+        raise InputError(f"{where}: {len(truth)} frames in the truth, {video['frames']} in the video")
+    if not math.isclose(float(video["fps"]), truth.fps, rel_tol=_FPS_RTOL):
+        raise InputError(f"{where}: {truth.fps:g} frames/s in the truth, {float(video['fps']):g} in the video")
+    if not np.array_equal(truth.frame, np.arange(len(truth))):
+        raise InputError(f"{truth_path}: frames are not numbered 0 to {len(truth) - 1} in order")
+
+
+def _row_depths(truth: DiveTruth, frames: NDArray[np.int64], xy: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Depth of the reef (metres) at each FOA row's pixel, from the truth."""
+    depths = np.empty(len(frames))
+    for frame in np.unique(frames):
+        rows = frames == frame
+        depths[rows] = depth_at_pixels(truth.H[frame], xy[rows])
+    return depths
+
+
+def _distribution(values: NDArray[np.float64]) -> dict[str, Any]:
+    """Median, 90th percentile and count of the finite values."""
+    v = values[np.isfinite(values)]
+    if v.size == 0:
+        return {"median": math.nan, "p90": math.nan, "n": 0}
+    return {"median": float(np.median(v)), "p90": float(np.percentile(v, 90)), "n": int(v.size)}
+
+
+def _fraction(flags: NDArray[np.bool_]) -> float:
+    return float(np.mean(flags)) if flags.size else math.nan
+
+
+def _run_camera(run: RunData) -> Camera:
+    """The intrinsics the analysis used (``run.json`` ``camera``)."""
+    c = run.manifest["camera"]
+    return Camera(int(c["width"]), int(c["height"]), float(c["fx"]), float(c["fy"]), float(c["cx"]), float(c["cy"]))
+
+
+class _RunRows:
+    """Every per-row and per-frame quantity of one run against its truth, for selection by segment."""
+
+    def __init__(self, run: RunData, truth: DiveTruth, *, horizon: int, task: str, switch_tolerance_px: float,
+                 velocity_window: int) -> None:
+        foas = pd.concat([s.foas.assign(segment=k) for k, s in run.segments.items()], ignore_index=True)
+        overall = pd.concat([s.overall.assign(segment=k) for k, s in run.segments.items()], ignore_index=True)
+        self.horizon = horizon
+        self.segment = foas["segment"].to_numpy()
+        self.frame_segment = overall["segment"].to_numpy()
+        frames = foas["frame"].to_numpy(dtype=np.int64)
+        ids = foas["foa_id"].to_numpy(dtype=np.int64)
+        xy = foas[["x_px", "y_px"]].to_numpy(dtype=float)
+        self.frames = frames
+        self.ids = ids
+        self.analyzed = overall["frame"].to_numpy(dtype=np.int64)
+        if max(frames.max(initial=-1), self.analyzed.max(initial=-1)) >= len(truth):
+            raise InputError(f"run {run.path} has frames past the {len(truth)} of the truth")
+        self.error = track_errors(frames, ids, xy, truth.H)
+        self.switched = identity_switches(frames, ids, xy, truth.H, tolerance_px=switch_tolerance_px)
+        self.on_target = on_target(frames, xy, list(truth.target_polygon_px))
+        self.exit_in = frames_to_exit(frames, xy, truth.H, truth.camera, horizon)
+        depths = _row_depths(truth, frames, xy) if task == "full6" else None
+        self.classes = classify_rows(frames, xy, _run_camera(run), task, depths)
+        self.velocity_exit_in = velocity_frames_to_exit(frames, ids, xy, truth.camera, window=velocity_window)
+        offsets = target_offsets([truth.target_polygon_px[f] for f in self.analyzed], truth.camera)
+        self.centring_px = np.linalg.norm(offsets, axis=1)
+        normalized = offsets / np.array([truth.camera.fx, truth.camera.fy])
+        self.centring_deg = np.degrees(np.arctan(np.linalg.norm(normalized, axis=1)))  # off-axis angle
+        self.yaw_deg = np.abs(np.degrees(truth.camera.angle_of(offsets)[:, 0]))
+        hull = overall[["hull_cx_px", "hull_cy_px"]].to_numpy(dtype=float)
+        self.aim_px = np.linalg.norm(hull - truth.camera.to_pixels(offsets), axis=1)
+
+    def metrics(self, segment: int | None) -> dict[str, Any]:
+        """Every metric over one segment's rows and frames (``None``: the whole run)."""
+        rows = np.ones(self.frames.size, bool) if segment is None else self.segment == segment
+        at = np.ones(self.analyzed.size, bool) if segment is None else self.frame_segment == segment
+        n_frames = int(at.sum())
+        lengths = track_lengths(self.ids[rows])
+        vertex = rows & self.classes.is_vertex
+        velocity_score = -self.velocity_exit_in
+        velocity_predicted = self.velocity_exit_in <= self.horizon
+
+        def scored(sel: NDArray[np.bool_], score: NDArray[np.float64], predicted: NDArray[np.bool_]) -> dict:
+            return asdict(prediction_scores(self.exit_in[sel], self.horizon, score[sel], predicted[sel]))
+
+        on_vertices = {rule: scored(vertex, self.classes.score[rule], self.classes.removed[rule]) for rule in RULES}
+        on_vertices["velocity"] = scored(vertex, velocity_score, velocity_predicted)
+        switches = int(self.switched[rows].sum())
+        return {
+            "frames": n_frames,
+            "foa_rows": int(rows.sum()),
+            "tracking": {
+                "reprojection_error_px": _distribution(self.error[rows]),
+                "identity_switches": switches,
+                "identity_switches_per_100_frames": 100.0 * switches / n_frames if n_frames else math.nan,
+                "tracks": int(lengths.size),
+                "mean_track_length_frames": float(lengths.mean()) if lengths.size else math.nan,
+            },
+            "attention": {"on_target_fraction": _fraction(self.on_target[rows])},
+            "classification": {
+                "vertex_rows": on_vertices,
+                "all_rows": {"velocity": scored(rows, velocity_score, velocity_predicted)},
+            },
+            "servo": {
+                "target_in_view_fraction": _fraction(np.isfinite(self.centring_px[at])),
+                "centring_error_px": _distribution(self.centring_px[at]),
+                "centring_error_deg": _distribution(self.centring_deg[at]),
+                "yaw_error_deg": _distribution(self.yaw_deg[at]),
+                "aim_error_px": _distribution(self.aim_px[at]),
+            },
+        }
+
+
+def evaluate_run(
+    run_dir: str | os.PathLike[str],
+    truth_path: str | os.PathLike[str],
+    *,
+    horizon: int = DEFAULT_HORIZON_FRAMES,
+    task: str | None = None,
+    switch_tolerance_px: float = DEFAULT_SWITCH_TOLERANCE_PX,
+    velocity_window: int = DEFAULT_VELOCITY_WINDOW,
+) -> dict[str, Any]:
+    """Every metric of a run against its truth, per segment and overall (module docstring).
+
+    Parameters
+    ----------
+    run_dir : path
+        A complete run folder.
+    truth_path : path
+        The dive's truth file (``DIVE.truth.json``).
+    horizon : int
+        ``K``: "leaves the field of view within K frames", video frames.
+    task : {"rot2", "yaw", "full6"}, optional
+        Task space for recomputing the rules; default the run's.
+    switch_tolerance_px : float
+        Jump between consecutive reports of an id that counts as an identity switch, pixels.
+    velocity_window : int
+        Reports over which the velocity predictor differentiates the tracked positions.
+
+    Returns
+    -------
+    dict
+        ``{"format", "run", "truth", "settings", "overall", "segments"}``. ``overall`` and each entry of
+        ``segments`` (with its ``index``) hold ``frames``, ``foa_rows``, ``tracking`` (``reprojection_error_px``
+        {median, p90, n}, ``identity_switches``, ``identity_switches_per_100_frames``, ``tracks``,
+        ``mean_track_length_frames``), ``attention`` (``on_target_fraction``), ``classification``
+        (``vertex_rows``: each of :data:`PREDICTORS`, ``all_rows``: ``velocity``; each {auc, precision, recall,
+        rows, exits, predicted}) and ``servo`` (``target_in_view_fraction``, and {median, p90, n} of
+        ``centring_error_px``, ``centring_error_deg`` (off-axis angle), ``yaw_error_deg`` and ``aim_error_px``
+        (hull centre to target centre)). Undefined values are NaN (``null`` in the JSON file).
+
+    Raises
+    ------
+    InputError
+        If the run is not complete, the truth cannot be read, or they do not belong together.
+    UsageError
+        For a bad horizon, task, tolerance or window.
+    """
+    if isinstance(horizon, bool) or int(horizon) != horizon or horizon < 1:
+        raise UsageError(f"the horizon K must be a positive number of frames, got {horizon!r}")
+    if not (math.isfinite(switch_tolerance_px) and switch_tolerance_px > 0):
+        raise UsageError(f"the identity-switch tolerance must be a positive pixel count, got {switch_tolerance_px!r}")
+    if isinstance(velocity_window, bool) or int(velocity_window) != velocity_window or velocity_window < 1:
+        raise UsageError(f"the velocity window must be a positive number of reports, got {velocity_window!r}")
+    if task is not None and task not in TASKS:
+        raise UsageError(f"task must be one of {', '.join(TASKS)}; got {task!r}")
+    run = load_run(run_dir)
+    truth = read_truth(truth_path)
+    _check_together(run, truth, Path(truth_path))
+    parameters = run.manifest.get("parameters", {})
+    task = str(parameters.get("task", "rot2")) if task is None else task
+    rows = _RunRows(run, truth, horizon=int(horizon), task=task, switch_tolerance_px=float(switch_tolerance_px),
+                    velocity_window=int(velocity_window))
+    return {
+        "format": EVALUATION_FORMAT,
+        "run": str(run.path),
+        "truth": str(truth_path),
+        "settings": {
+            "horizon_frames": int(horizon),
+            "task": task,
+            "run_rule": parameters.get("rule"),
+            "switch_tolerance_px": float(switch_tolerance_px),
+            "velocity_window_reports": int(velocity_window),
+        },
+        "overall": rows.metrics(None),
+        "segments": [{"index": k, **rows.metrics(k)} for k in sorted(run.segments)],
+    }
+
+
+def _jsonable(value: Any) -> Any:
+    """NaN and infinities become ``None`` (JSON has no NaN)."""
+    if isinstance(value, dict):
+        return {k: _jsonable(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def evaluation_json(report: dict[str, Any]) -> str:
+    """The report as JSON text (2-space indent, ``null`` for undefined values, trailing newline)."""
+    return json.dumps(_jsonable(report), indent=2, allow_nan=False) + "\n"
+
+
+def write_evaluation(report: dict[str, Any], path: str | os.PathLike[str]) -> Path:
+    """Write :func:`evaluation_json` of ``report`` to ``path`` atomically.
+
+    Raises
+    ------
+    InputError
+        If the file cannot be written.
+    """
+    out = Path(path)
+    try:
+        write_text_atomic(out, evaluation_json(report))
+    except OSError as exc:
+        raise InputError(f"cannot write {out}: {exc.strerror or exc}") from exc
+    return out
+
+
+def _cell(value: Any, kind: str) -> str:
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "–"
+    if kind == "%":
+        return f"{100 * value:.1f}%"
+    if kind == "d":
+        return str(int(value))
+    return f"{value:.{kind}f}"
+
+
+def format_report(report: dict[str, Any]) -> str:
+    """The report as a plain-text table: one line per metric, columns ``overall`` and each segment."""
+    k = report["settings"]["horizon_frames"]
+    scopes = [("overall", report["overall"])] + [(f"seg {s['index']}", s) for s in report["segments"]]
+    lines: list[tuple[str, str, Any]] = [
+        ("frames analyzed", "d", lambda m: m["frames"]),
+        ("FOA rows", "d", lambda m: m["foa_rows"]),
+        ("tracking", "", None),
+        ("  reprojection error median (px)", "2", lambda m: m["tracking"]["reprojection_error_px"]["median"]),
+        ("  reprojection error p90 (px)", "2", lambda m: m["tracking"]["reprojection_error_px"]["p90"]),
+        ("  identity switches / 100 frames", "2", lambda m: m["tracking"]["identity_switches_per_100_frames"]),
+        ("  mean track length (frames)", "1", lambda m: m["tracking"]["mean_track_length_frames"]),
+        ("attention", "", None),
+        ("  FOA rows on the target", "%", lambda m: m["attention"]["on_target_fraction"]),
+        (f"leaves the view within {k} frames (hull vertices)", "", None),
+        ("  vertex rows scored", "d", lambda m: m["classification"]["vertex_rows"]["velocity"]["rows"]),
+        ("  exit rate", "%", lambda m: _rate(m["classification"]["vertex_rows"]["velocity"])),
+    ]
+    for metric, label in (("auc", "ROC AUC"), ("precision", "precision"), ("recall", "recall")):
+        for name in PREDICTORS:
+            lines.append((f"  {label} {name}", "2" if metric == "auc" else "%",
+                          lambda m, n=name, x=metric: m["classification"]["vertex_rows"][n][x]))
+    lines += [
+        (f"leaves the view within {k} frames (all FOA rows)", "", None),
+        ("  exit rate", "%", lambda m: _rate(m["classification"]["all_rows"]["velocity"])),
+        ("  ROC AUC velocity", "2", lambda m: m["classification"]["all_rows"]["velocity"]["auc"]),
+        ("servo", "", None),
+        ("  target in view", "%", lambda m: m["servo"]["target_in_view_fraction"]),
+        ("  centring error median (px)", "1", lambda m: m["servo"]["centring_error_px"]["median"]),
+        ("  centring error p90 (px)", "1", lambda m: m["servo"]["centring_error_px"]["p90"]),
+        ("  centring error median (deg)", "2", lambda m: m["servo"]["centring_error_deg"]["median"]),
+        ("  yaw error median (deg)", "2", lambda m: m["servo"]["yaw_error_deg"]["median"]),
+        ("  hull centre to target median (px)", "1", lambda m: m["servo"]["aim_error_px"]["median"]),
+    ]
+    width = max(len(label) for label, _, _ in lines)
+    header = f"{'':<{width}}" + "".join(f"{name:>10}" for name, _ in scopes)
+    settings = report["settings"]
+    out = [
+        f"pgv evaluate: {report['run']} against {report['truth']}",
+        f"task {settings['task']} (run rule {settings['run_rule']}), K = {k} frames, "
+        f"switch tolerance {settings['switch_tolerance_px']:g} px",
+        header,
+    ]
+    for label, kind, get in lines:
+        cells = "" if get is None else "".join(f"{_cell(get(m), kind):>10}" for _, m in scopes)
+        out.append(f"{label:<{width}}{cells}".rstrip())
+    return "\n".join(out) + "\n"
+
+
+def _rate(scores: dict[str, Any]) -> float:
+    return scores["exits"] / scores["rows"] if scores["rows"] else math.nan

@@ -1,0 +1,293 @@
+"""Analyze one video into a run folder (SPEC §1, §8): the controller between the video, the core and the files.
+
+The run folder is claimed first (refusing an existing run unless ``force``), the manifest is written with
+status ``running``, frames stream through :class:`perceptibility.pipeline.Analyzer`, rows stream into each
+segment's temporary tables, and only when every table is renamed into place does the manifest say
+``complete``. Any failure or interruption removes the temporary tables and marks the manifest ``failed``
+or ``interrupted``; the exception is re-raised for the command line to report.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import shutil
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from perceptibility.camera import Camera
+from perceptibility.mask import MaskSchedule
+from perceptibility.params import AnalysisParams
+from perceptibility.pipeline import Analyzer
+from pgv import __version__
+from pgv.errors import InputError, Interrupted, PgvError
+from reports.manifest import (
+    MANIFEST_NAME,
+    STATUS_COMPLETE,
+    STATUS_FAILED,
+    STATUS_INTERRUPTED,
+    STATUS_RUNNING,
+    file_sha256,
+    read_manifest,
+    write_manifest,
+)
+from reports.overlay import OverlayWriter, result_annotation
+from reports.records import frame_rows
+from reports.tables import FOAS, OVERALL, REMOVED, SCHEMAS, SegmentTables, segment_dir_name
+from reports.video import VideoSource
+
+__all__ = ["RunResult", "analyze_video", "camera_for", "default_run_dir"]
+
+#: Folder that ``pgv analyze`` writes into when ``--out`` is not given: ``pgv-runs/<video stem>/``.
+DEFAULT_RUNS_ROOT = Path("pgv-runs")
+
+
+@dataclass
+class RunResult:
+    """What :func:`analyze_video` did: for the command's summary and ``--json``."""
+
+    video: str
+    run_dir: str
+    status: str
+    frames: int = 0
+    seconds: float = 0.0
+    fps: float = 0.0
+    warnings: list[str] = field(default_factory=list)
+    error: str | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dict for JSON output."""
+        return asdict(self)
+
+
+def default_run_dir(video: Path) -> Path:
+    """``pgv-runs/<video stem>/``."""
+    return DEFAULT_RUNS_ROOT / video.stem
+
+
+def camera_for(width: int, height: int, params: AnalysisParams) -> Camera:
+    """Intrinsics from ``--focal`` (pixels) when given, otherwise from ``--hfov`` (SPEC §2)."""
+    if params.focal_px is not None:
+        return Camera(width, height, params.focal_px)
+    return Camera.from_hfov(width, height, params.hfov_deg)
+
+
+def _claim_run_dir(run_dir: Path, force: bool) -> None:
+    """Create ``run_dir``, refusing an existing run unless ``force`` (then its old outputs are removed)."""
+    if run_dir.exists() and not run_dir.is_dir():
+        raise InputError(f"output {run_dir} exists and is not a folder")
+    if (run_dir / MANIFEST_NAME).exists():
+        if not force:
+            status = "unreadable"
+            with contextlib.suppress(PgvError):
+                status = read_manifest(run_dir)["status"]
+            raise InputError(f"{run_dir} already holds a run (status {status}); use --force to redo it")
+        for old in (*run_dir.glob("segment_*"), run_dir / "figures"):
+            if old.is_dir():
+                shutil.rmtree(old)
+        for old in (run_dir / "overlay.mp4", run_dir / MANIFEST_NAME):
+            old.unlink(missing_ok=True)
+    try:
+        run_dir.mkdir(parents=True, exist_ok=True)
+        probe = run_dir / ".pgv-write-test"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        raise InputError(f"cannot write to output folder {run_dir}: {exc.strerror or exc}") from None
+
+
+def _input_record(video: Path, source: VideoSource) -> dict[str, Any]:
+    return {
+        "path": str(video.resolve()),
+        "name": video.name,
+        "size_bytes": video.stat().st_size,
+        "sha256": file_sha256(video),
+        "frames": source.frame_count,
+        "fps": source.fps,
+        "width": source.width,
+        "height": source.height,
+    }
+
+
+def _segments_record(
+    schedule: MaskSchedule, times: dict[int, tuple[float, float, int]], params: AnalysisParams
+) -> list[dict[str, Any]]:
+    """Segments with video frame numbers (the schedule counts positions among the analyzed frames)."""
+    out = []
+    for seg in schedule.segments:
+        first_t, last_t, n = times.get(seg.index, (float("nan"), float("nan"), 0))
+        out.append(
+            {
+                "index": seg.index,
+                "first_frame": params.start + seg.first_frame * params.stride,
+                "last_frame": params.start + seg.last_frame * params.stride,
+                "first_time_s": None if n == 0 else round(first_t, 6),
+                "last_time_s": None if n == 0 else round(last_t, 6),
+                "mask_scale_start": seg.scale_start,
+                "mask_scale_end": seg.scale_end,
+                "frames": n,
+            }
+        )
+    return out
+
+
+@contextlib.contextmanager
+def _segment_tables(run_dir: Path, schedule: MaskSchedule) -> Iterator[dict[int, SegmentTables]]:
+    tables = {s.index: SegmentTables(run_dir / segment_dir_name(s.index)) for s in schedule.segments}
+    try:
+        yield tables
+    except BaseException:
+        for t in tables.values():
+            t.abort()
+        raise
+
+
+class _RunRecord:
+    """The manifest of a run in progress, and the tallies that go into it."""
+
+    def __init__(self, run_dir: Path, manifest: dict[str, Any], schedule: MaskSchedule, params: AnalysisParams):
+        self.run_dir = run_dir
+        self.manifest = manifest
+        self.schedule = schedule
+        self.params = params
+        self.t_start = time.perf_counter()
+        self.times: dict[int, tuple[float, float, int]] = {}
+        self.counts = {"frames_analyzed": 0, "frames_classified": 0, "foa_rows": 0, "removed_rows": 0}
+        self.warnings: list[str] = []
+
+    def add(self, segment: int, time_s: float, classified: bool, foa_rows: int, removed_rows: int) -> None:
+        first_t, _, n = self.times.get(segment, (time_s, time_s, 0))
+        self.times[segment] = (first_t, time_s, n + 1)
+        self.counts["frames_analyzed"] += 1
+        self.counts["frames_classified"] += classified
+        self.counts["foa_rows"] += foa_rows
+        self.counts["removed_rows"] += removed_rows
+
+    def finish(self, status: str, *, error: str | None = None, timings: dict[str, float] | None = None) -> float:
+        """Write the manifest with its final ``status``; returns the run's wall time in seconds."""
+        seconds = time.perf_counter() - self.t_start
+        self.manifest.update(
+            status=status,
+            segments=_segments_record(self.schedule, self.times, self.params),
+            counts=self.counts,
+            warnings=self.warnings,
+            timings={**(timings or {}), "total_s": round(seconds, 4)},
+        )
+        if error is not None:
+            self.manifest["error"] = error
+        with contextlib.suppress(OSError):
+            write_manifest(self.run_dir, self.manifest)
+        return seconds
+
+
+def analyze_video(
+    video: Path,
+    run_dir: Path,
+    params: AnalysisParams,
+    *,
+    force: bool = False,
+    overlay: bool = False,
+    on_progress: Callable[[int, int], None] | None = None,
+) -> RunResult:
+    """Run the whole method on ``video`` and write ``run_dir`` (SPEC §8).
+
+    Parameters
+    ----------
+    video : Path
+        Input video file.
+    run_dir : Path
+        Output run folder.
+    params : AnalysisParams
+        Every parameter of the analysis; recorded in the manifest.
+    force : bool
+        Redo an existing run folder.
+    overlay : bool
+        Also write ``RUN/overlay.mp4`` (every analyzed frame annotated like Fig. 5).
+    on_progress : callable, optional
+        Called as ``on_progress(frames_done, frames_expected)``.
+
+    Raises
+    ------
+    InputError
+        The video cannot be read, or the run folder cannot be written.
+    Interrupted
+        SIGINT/SIGTERM during the run (the manifest then says ``interrupted``).
+    """
+    try:
+        source = VideoSource(video, start=params.start, end=params.end, stride=params.stride)
+    except ValueError as exc:
+        raise InputError(f"{video}: {exc}") from None
+    expected = source.expected_frames or sum(1 for _ in source)  # a container without a frame count
+    if expected == 0:
+        raise InputError(f"{video}: no frame in the analyzed range (the video has {source.frame_count} frames)")
+    _claim_run_dir(run_dir, force)
+    camera = camera_for(source.width, source.height, params)
+    try:
+        schedule = MaskSchedule(expected, source.fps / params.stride if source.fps else 1.0, params.mask)
+    except ValueError as exc:
+        raise InputError(f"{video}: {exc}") from None
+    record = _RunRecord(run_dir, {
+        "status": STATUS_RUNNING,
+        "pgv_version": __version__,
+        "input": _input_record(video, source),
+        "camera": camera.to_dict(),
+        "parameters": params.to_dict(),
+        "segments": _segments_record(schedule, {}, params),
+        "outputs": {"tables": [s.file_name for s in SCHEMAS], "overlay": overlay},
+    }, schedule, params)
+    write_manifest(run_dir, record.manifest)
+    analyzer = Analyzer(camera, params, schedule)
+    unit = {"rot2": "px^2", "yaw": "px"}.get(params.task, "px^m")
+    write_s = 0.0
+    try:
+        with _segment_tables(run_dir, schedule) as tables, _maybe_overlay(run_dir, source, overlay) as ovl:
+            for position, (frame_index, time_s, frame) in enumerate(source):
+                result = analyzer.process(frame, position, time_s, source_frame=frame_index)
+                t0 = time.perf_counter()
+                foa_rows, overall_row, removed_rows = frame_rows(result)
+                seg = tables[result.segment]
+                seg.write(FOAS, foa_rows)
+                seg.write(OVERALL, [overall_row])
+                seg.write(REMOVED, removed_rows)
+                if ovl is not None:
+                    ovl.write(frame, **result_annotation(result, (camera.cx, camera.cy), unit=unit))
+                write_s += time.perf_counter() - t0
+                record.add(result.segment, time_s, result.classified, len(foa_rows), len(removed_rows))
+                if on_progress is not None:
+                    on_progress(record.counts["frames_analyzed"], expected)
+            if record.counts["frames_analyzed"] == 0:
+                raise InputError(f"{video}: no frame could be decoded")
+            for t in tables.values():
+                t.commit()
+    except (KeyboardInterrupt, Interrupted) as exc:
+        record.finish(STATUS_INTERRUPTED, error="interrupted")
+        raise Interrupted(f"{video}: interrupted; {run_dir} is marked interrupted") from exc
+    except PgvError as exc:
+        record.finish(STATUS_FAILED, error=str(exc))
+        raise
+    except Exception as exc:
+        record.finish(STATUS_FAILED, error=repr(exc))
+        raise
+    record.warnings.extend(source.warnings())
+    record.warnings.extend(analyzer.warnings())
+    record.warnings.extend(
+        f"segment {seg.index} has no analyzed frame" for seg in schedule.segments if seg.index not in record.times
+    )
+    timings = {f"{k}_s": round(v, 4) for k, v in analyzer.timings.items()}
+    timings.update(decode_s=round(source.decode_s, 4), write_s=round(write_s, 4))
+    record.manifest["input"].update(decode_failures=source.decode_failures, frames_decoded=source.frames_decoded)
+    seconds = record.finish(STATUS_COMPLETE, timings=timings)
+    n = record.counts["frames_analyzed"]
+    return RunResult(str(video), str(run_dir), STATUS_COMPLETE, n, seconds, n / seconds if seconds > 0 else 0.0,
+                     list(record.warnings))
+
+
+@contextlib.contextmanager
+def _maybe_overlay(run_dir: Path, source: VideoSource, enabled: bool) -> Iterator[Any]:
+    if not enabled:
+        yield None
+        return
+    with OverlayWriter(run_dir / "overlay.mp4", source.fps / source.stride, source.width, source.height) as w:
+        yield w

@@ -1,0 +1,299 @@
+"""The ground-truth file of a simulated dive (``DIVE.truth.json`` beside ``DIVE.mp4``), and recording a dive.
+
+Format (``"format": "pgv-truth"``, ``"format_version": 1``; UTF-8 JSON, one frame per line):
+
+``generator``
+    ``{"program": "pgv simulate", "version": ...}``.
+``video``
+    File name of the video the truth belongs to (no folder).
+``seed``, ``fps``, ``frame_count``
+    The dive's seed, frame rate and number of frames (one ``frames`` entry per encoded frame).
+``camera``
+    Intrinsics: ``width``, ``height`` (pixels), ``f``, ``fx``, ``fy``, ``cx``, ``cy`` (pixels; pixel centres on
+    integers, origin top-left), ``hfov_deg``.
+``plane``
+    ``target_polygon_m``: the target region's outline in reef-plane coordinates (metres, X right, Y down, origin at
+    the target centre); ``conventions``: the frames and angles, in words.
+``parameters``
+    Every simulation parameter (:class:`perceptibility.synthetic.SimulationParams`), nested.
+``frames``
+    One object per frame: ``frame`` (0-based), ``time_s`` (``frame / fps``), ``position_m`` ``[X, Y, Z]`` (camera
+    centre; the reef is the plane Z = 0, the camera is at Z < 0), ``yaw_deg``, ``pitch_deg``, ``roll_deg``, ``H``
+    (3 × 3, rows; plane metres -> pixels, scaled so that the third homogeneous coordinate is the depth in metres),
+    ``depth_at_centre_m`` (depth of the reef along the optical axis at the principal point) and
+    ``target_polygon_px`` (the target outline projected and clipped to the image, ``[[x, y], ...]``; empty when
+    out of view).
+
+Files are written atomically (:mod:`reports.atomic`). Numbers are rounded (pixels to 1e-4, metres and degrees to
+1e-7, times to 1e-9, ``H`` to 12 significant digits), so the same dive gives byte-identical files.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from perceptibility.camera import Camera
+from perceptibility.synthetic import DiveSimulator, FrameTruth, backproject_pixels, project_plane_points
+from pgv import __version__
+from pgv.errors import InputError
+from reports.atomic import write_text_atomic
+from reports.video import VideoWriter
+
+__all__ = ["FORMAT", "FORMAT_VERSION", "DiveTruth", "read_truth", "record_dive", "truth_path_for", "write_truth"]
+
+FORMAT = "pgv-truth"
+FORMAT_VERSION = 1
+_CONVENTIONS = (
+    "Reef plane Z = 0 of a right-handed world frame, X right and Y down as seen by the camera at rest, Z into the "
+    "reef; camera frame x right, y down, z forward; camera-to-world rotation R = Ry(yaw) Rx(pitch) Rz(roll); "
+    "positive yaw turns the view right, positive pitch up, positive roll clockwise seen from behind the camera."
+)
+
+
+def truth_path_for(video: str | os.PathLike[str]) -> Path:
+    """The truth file beside a video: ``DIVE.mp4`` -> ``DIVE.truth.json``."""
+    path = Path(video)
+    return path.with_name(f"{path.stem}.truth.json")
+
+
+@dataclass(frozen=True)
+class DiveTruth:
+    """The ground truth of a dive, as arrays over its ``n`` frames.
+
+    Attributes
+    ----------
+    camera : Camera
+        Intrinsics.
+    hfov_deg : float
+        Horizontal field of view, degrees.
+    fps : float
+        Frame rate.
+    seed : int
+        Seed of the dive.
+    video : str
+        File name of the video.
+    frame : (n,) ndarray, int
+    time_s : (n,) ndarray, float, seconds
+    position_m : (n, 3) ndarray, float, metres (X, Y, Z)
+    yaw_deg, pitch_deg, roll_deg : (n,) ndarray, float, degrees
+    H : (n, 3, 3) ndarray, float
+        Plane-to-image homographies.
+    depth_at_centre_m : (n,) ndarray, float, metres
+    target_polygon_px : tuple of n (M_i, 2) ndarrays, float, pixels (x, y)
+    target_polygon_m : (M, 2) ndarray, float, metres (X, Y)
+    parameters : dict
+        Simulation parameters as stored.
+    """
+
+    camera: Camera
+    hfov_deg: float
+    fps: float
+    seed: int
+    video: str
+    frame: NDArray[np.int64]
+    time_s: NDArray[np.float64]
+    position_m: NDArray[np.float64]
+    yaw_deg: NDArray[np.float64]
+    pitch_deg: NDArray[np.float64]
+    roll_deg: NDArray[np.float64]
+    H: NDArray[np.float64]
+    depth_at_centre_m: NDArray[np.float64]
+    target_polygon_px: tuple[NDArray[np.float64], ...]
+    target_polygon_m: NDArray[np.float64]
+    parameters: dict[str, Any]
+
+    def __len__(self) -> int:
+        return len(self.frame)
+
+    def project(self, frame: int, xy_m: ArrayLike) -> NDArray[np.float64]:
+        """Project plane points (N, 2) metres into frame ``frame``: (N, 2) pixels (NaN behind the camera)."""
+        return project_plane_points(self.H[frame], xy_m)
+
+    def backproject(self, frame: int, xy_px: ArrayLike) -> NDArray[np.float64]:
+        """Back-project pixels (N, 2) of frame ``frame`` onto the reef plane: (N, 2) metres."""
+        return backproject_pixels(self.H[frame], xy_px)
+
+    @classmethod
+    def from_frames(
+        cls,
+        frames: Sequence[FrameTruth],
+        *,
+        camera: Camera,
+        fps: float,
+        seed: int,
+        video: str,
+        target_polygon_m: NDArray[np.float64],
+        parameters: dict[str, Any],
+    ) -> DiveTruth:
+        """Stack per-frame truths (:class:`perceptibility.synthetic.FrameTruth`)."""
+        return cls(
+            camera=camera,
+            hfov_deg=camera.hfov_deg,
+            fps=float(fps),
+            seed=int(seed),
+            video=video,
+            frame=np.array([f.frame for f in frames], dtype=np.int64),
+            time_s=np.array([f.time_s for f in frames], dtype=float),
+            position_m=np.array([f.pose.position_m for f in frames], dtype=float).reshape(-1, 3),
+            yaw_deg=np.array([f.pose.yaw_deg for f in frames], dtype=float),
+            pitch_deg=np.array([f.pose.pitch_deg for f in frames], dtype=float),
+            roll_deg=np.array([f.pose.roll_deg for f in frames], dtype=float),
+            H=np.array([f.H for f in frames], dtype=float).reshape(-1, 3, 3),
+            depth_at_centre_m=np.array([f.depth_at_centre_m for f in frames], dtype=float),
+            target_polygon_px=tuple(np.asarray(f.target_polygon_px, dtype=float).reshape(-1, 2) for f in frames),
+            target_polygon_m=np.asarray(target_polygon_m, dtype=float),
+            parameters=parameters,
+        )
+
+
+def _round(values: ArrayLike, digits: int) -> list:
+    return np.round(np.asarray(values, dtype=float), digits).tolist()
+
+
+def _sig(value: float) -> float:
+    return float(f"{value:.12g}")
+
+
+def _dump(value: Any) -> str:
+    return json.dumps(value, ensure_ascii=False, separators=(", ", ": "), allow_nan=False)
+
+
+def write_truth(path: str | os.PathLike[str], truth: DiveTruth) -> None:
+    """Write ``truth`` to ``path`` atomically in the format of the module docstring."""
+    cam = truth.camera
+    header = {
+        "format": FORMAT,
+        "format_version": FORMAT_VERSION,
+        "generator": {"program": "pgv simulate", "version": __version__},
+        "video": truth.video,
+        "seed": truth.seed,
+        "fps": truth.fps,
+        "frame_count": len(truth),
+        "camera": {**cam.to_dict(), "f": cam.f, "hfov_deg": truth.hfov_deg},
+        "plane": {"target_polygon_m": _round(truth.target_polygon_m, 7), "conventions": _CONVENTIONS},
+        "parameters": truth.parameters,
+    }
+    lines = ["{"] + [f"  {_dump(key)}: {_dump(value)}," for key, value in header.items()]
+    frames = []
+    for i in range(len(truth)):
+        entry = {
+            "frame": int(truth.frame[i]),
+            "time_s": round(float(truth.time_s[i]), 9),
+            "position_m": _round(truth.position_m[i], 7),
+            "yaw_deg": round(float(truth.yaw_deg[i]), 7),
+            "pitch_deg": round(float(truth.pitch_deg[i]), 7),
+            "roll_deg": round(float(truth.roll_deg[i]), 7),
+            "H": [[_sig(v) for v in row] for row in truth.H[i].tolist()],
+            "depth_at_centre_m": round(float(truth.depth_at_centre_m[i]), 7),
+            "target_polygon_px": _round(truth.target_polygon_px[i], 4),
+        }
+        frames.append(f"    {_dump(entry)}")
+    lines.append('  "frames": [')
+    lines.append(",\n".join(frames))
+    lines.append("  ]")
+    lines.append("}")
+    try:
+        write_text_atomic(path, "\n".join(lines) + "\n")
+    except OSError as exc:
+        raise InputError(f"cannot write truth file {path}: {exc.strerror or exc}") from exc
+
+
+def read_truth(path: str | os.PathLike[str]) -> DiveTruth:
+    """Read a truth file written by :func:`write_truth`.
+
+    Raises
+    ------
+    InputError
+        If the file is missing, not JSON, not a pgv truth file, or lacks a field.
+    """
+    path = Path(path)
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError(f"truth file not found: {path}") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise InputError(f"cannot read truth file {path}: {exc}") from exc
+    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
+        raise InputError(f'{path} is not a pgv truth file (no "format": "{FORMAT}")')
+    if doc.get("format_version") != FORMAT_VERSION:
+        raise InputError(f"{path} has truth format version {doc.get('format_version')!r}; pgv reads {FORMAT_VERSION}")
+    try:
+        c = doc["camera"]
+        camera = Camera(
+            int(c["width"]), int(c["height"]), float(c["fx"]), float(c["fy"]), float(c["cx"]), float(c["cy"])
+        )
+        frames = doc["frames"]
+        return DiveTruth(
+            camera=camera,
+            hfov_deg=float(c["hfov_deg"]),
+            fps=float(doc["fps"]),
+            seed=int(doc["seed"]),
+            video=str(doc["video"]),
+            frame=np.array([f["frame"] for f in frames], dtype=np.int64),
+            time_s=np.array([f["time_s"] for f in frames], dtype=float),
+            position_m=np.array([f["position_m"] for f in frames], dtype=float).reshape(-1, 3),
+            yaw_deg=np.array([f["yaw_deg"] for f in frames], dtype=float),
+            pitch_deg=np.array([f["pitch_deg"] for f in frames], dtype=float),
+            roll_deg=np.array([f["roll_deg"] for f in frames], dtype=float),
+            H=np.array([f["H"] for f in frames], dtype=float).reshape(-1, 3, 3),
+            depth_at_centre_m=np.array([f["depth_at_centre_m"] for f in frames], dtype=float),
+            target_polygon_px=tuple(np.array(f["target_polygon_px"], dtype=float).reshape(-1, 2) for f in frames),
+            target_polygon_m=np.array(doc["plane"]["target_polygon_m"], dtype=float).reshape(-1, 2),
+            parameters=dict(doc["parameters"]),
+        )
+    except (KeyError, TypeError, ValueError) as exc:
+        raise InputError(f"truth file {path} is malformed: {type(exc).__name__}: {exc}") from exc
+
+
+def record_dive(
+    simulator: DiveSimulator, video: str | os.PathLike[str], *, progress: Callable[[int], None] | None = None
+) -> DiveTruth:
+    """Render a simulated dive into ``video`` (mp4) and its truth into :func:`truth_path_for` ``(video)``.
+
+    The video is complete under its name before the truth file is written, so a truth file always has its video.
+
+    Parameters
+    ----------
+    simulator : DiveSimulator
+    video : str or os.PathLike
+        Output video path (its folder is created if needed).
+    progress : callable, optional
+        Called with the number of frames done after each frame.
+
+    Raises
+    ------
+    InputError
+        If an output file cannot be written.
+    """
+    video = Path(video)
+    try:
+        video.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"cannot create the folder of {video}: {exc.strerror or exc}") from exc
+    params, cam = simulator.params, simulator.camera
+    frames: list[FrameTruth] = []
+    with VideoWriter(video, params.fps, cam.width, cam.height) as writer:
+        for done, rendered in enumerate(simulator.frames(), start=1):
+            writer.write(rendered.image)
+            frames.append(rendered.truth)
+            if progress is not None:
+                progress(done)
+    truth = DiveTruth.from_frames(
+        frames,
+        camera=cam,
+        fps=params.fps,
+        seed=params.seed,
+        video=video.name,
+        target_polygon_m=simulator.scene.target_polygon_m,
+        parameters=params.to_dict(),
+    )
+    write_truth(truth_path_for(video), truth)
+    return truth

@@ -1,0 +1,276 @@
+"""Reading and writing video files: a small source interface over OpenCV, and an atomic mp4 writer.
+
+:class:`VideoSource` is how pgv reads any video: it opens and checks the file once (so a missing, unreadable or
+empty file fails early, as an :class:`pgv.errors.InputError` with one clear sentence), reports the container's
+metadata, and yields decoded frames with their timestamps, optionally over a frame range and with a stride.
+The core never touches ``cv2.VideoCapture``.
+
+:class:`VideoWriter` writes BGR frames to an ``.mp4`` (MPEG-4 Part 2, fourcc ``mp4v``: the encoder this
+OpenCV build has) under a temporary name and renames it onto the final name only when the block completes.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from collections.abc import Iterator
+from contextlib import ExitStack
+from pathlib import Path
+from types import TracebackType
+from typing import NamedTuple
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from pgv.errors import InputError
+from reports.atomic import atomic_path
+
+__all__ = ["FOURCC", "VideoFrame", "VideoSource", "VideoWriter"]
+
+#: Codec of the videos pgv writes.
+FOURCC = "mp4v"
+#: Consecutive failed reads after which a stream counts as ended (a few corrupt frames are skipped and counted).
+MAX_CONSECUTIVE_FAILURES = 8
+
+
+class VideoFrame(NamedTuple):
+    """One decoded frame: ``index`` (0-based, counting decoded frames), ``time_s`` and the BGR ``image``."""
+
+    index: int
+    time_s: float
+    image: NDArray[np.uint8]
+
+
+def _open_capture(path: Path) -> cv2.VideoCapture:
+    cap = cv2.VideoCapture(str(path), cv2.CAP_FFMPEG)
+    if not cap.isOpened():
+        cap.release()
+        raise InputError(f"cannot read video {path}: OpenCV could not open it (not a video, or an unknown codec)")
+    return cap
+
+
+class VideoSource:
+    """A video file, decoded frame by frame.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The video file.
+    start : int
+        First frame to yield (0-based, counted in decoded frames).
+    end : int or None
+        One past the last frame to yield; None for the end of the stream.
+    stride : int
+        Yield every ``stride``-th frame from ``start`` (the others are still decoded, since video frames depend on
+        their predecessors, but not converted to images).
+
+    Raises
+    ------
+    InputError
+        If the file is missing, is a directory, cannot be opened or has no decodable frame.
+    ValueError
+        If ``start``, ``end`` or ``stride`` are out of range.
+
+    Notes
+    -----
+    Iteration opens a fresh decoder each time, so a source can be iterated more than once. ``time_s`` comes from
+    the stream's timestamps (``CAP_PROP_POS_MSEC``); a stream without usable timestamps falls back to
+    ``index / fps``. A frame that fails to decode before the container's frame count is reached is skipped and
+    counted in :attr:`decode_failures` (after ``MAX_CONSECUTIVE_FAILURES`` failures in a row the stream counts as
+    ended, so a truncated file shows up as a few failures); indices count the frames read from the stream.
+
+    Attributes
+    ----------
+    width, height : int
+        Frame size, pixels (from the first decoded frame).
+    fps : float
+        Frame rate from the container (0 if unknown).
+    frame_count : int
+        Frame count from the container (0 if unknown); it may be an estimate, iteration is the truth.
+    decode_failures : int
+        Failed reads during the last iteration.
+    frames_decoded : int
+        Frames decoded during the last iteration, including those skipped by ``start`` and ``stride``.
+    decode_s : float
+        Time spent decoding during the last iteration, seconds.
+    """
+
+    def __init__(
+        self, path: str | os.PathLike[str], *, start: int = 0, end: int | None = None, stride: int = 1
+    ) -> None:
+        if int(start) != start or start < 0:
+            raise ValueError(f"start must be a non-negative frame index, got {start!r}")
+        if end is not None and (int(end) != end or end <= start):
+            raise ValueError(f"end must be a frame index after start ({start}), got {end!r}")
+        if int(stride) != stride or stride < 1:
+            raise ValueError(f"stride must be a positive integer, got {stride!r}")
+        self.path = Path(path)
+        self.start, self.end, self.stride = int(start), None if end is None else int(end), int(stride)
+        if not self.path.exists():
+            raise InputError(f"video not found: {self.path}")
+        if self.path.is_dir():
+            raise InputError(f"{self.path} is a directory, not a video file")
+        cap = _open_capture(self.path)
+        try:
+            ok, image = cap.read()
+            if not ok or image is None:
+                raise InputError(f"video {self.path} has no decodable frames")
+            self.height, self.width = int(image.shape[0]), int(image.shape[1])
+            fps = float(cap.get(cv2.CAP_PROP_FPS))
+            self.fps = fps if math.isfinite(fps) and fps > 0 else 0.0
+            count = float(cap.get(cv2.CAP_PROP_FRAME_COUNT))
+            self.frame_count = int(count) if math.isfinite(count) and count > 0 else 0
+        finally:
+            cap.release()
+        self.decode_failures = 0
+        self.frames_decoded = 0
+        self.decode_s = 0.0
+        self._timestamp_fallbacks = 0
+        self._reached_end = False
+
+    def __repr__(self) -> str:
+        return (
+            f"VideoSource({str(self.path)!r}, {self.width}x{self.height}, {self.fps:g} fps, {self.frame_count} frames)"
+        )
+
+    @property
+    def duration_s(self) -> float:
+        """``frame_count / fps`` from the container, seconds (0 if unknown)."""
+        return self.frame_count / self.fps if self.fps else 0.0
+
+    @property
+    def expected_frames(self) -> int:
+        """Frames that iteration should yield by the container's count, start, end and stride (0 if unknown)."""
+        last = self.frame_count if self.end is None else min(self.end, self.frame_count or self.end)
+        return max(0, -(-(last - self.start) // self.stride))
+
+    def warnings(self) -> list[str]:
+        """Problems seen during the last iteration, one sentence each (empty if none)."""
+        out = []
+        if self.decode_failures:
+            out.append(f"{self.path}: {self.decode_failures} frame(s) failed to decode and were skipped")
+        if self._timestamp_fallbacks:
+            out.append(
+                f"{self.path}: {self._timestamp_fallbacks} frame(s) had no usable timestamp; their time is index / fps"
+            )
+        if self._reached_end and self.frame_count and self.frames_decoded != self.frame_count:
+            out.append(f"{self.path}: the container reports {self.frame_count} frames, {self.frames_decoded} decoded")
+        return out
+
+    def __iter__(self) -> Iterator[VideoFrame]:
+        """Decode the stream and yield the selected frames as :class:`VideoFrame` ``(index, time_s, image)``."""
+        self.decode_failures = self.frames_decoded = self._timestamp_fallbacks = 0
+        self.decode_s = 0.0
+        self._reached_end = False
+        cap = _open_capture(self.path)
+        try:
+            failures, last_ms = 0, -math.inf
+            while self.end is None or self.frames_decoded < self.end:
+                t0 = time.perf_counter()
+                grabbed = cap.grab()
+                self.decode_s += time.perf_counter() - t0
+                if not grabbed:
+                    if self.frames_decoded < self.frame_count and failures < MAX_CONSECUTIVE_FAILURES:
+                        failures += 1
+                        self.decode_failures += 1
+                        continue
+                    self._reached_end = True
+                    return
+                failures = 0
+                index = self.frames_decoded
+                self.frames_decoded += 1
+                if index < self.start or (index - self.start) % self.stride:
+                    continue
+                t0 = time.perf_counter()
+                ok, image = cap.retrieve()
+                ms = float(cap.get(cv2.CAP_PROP_POS_MSEC))
+                self.decode_s += time.perf_counter() - t0
+                if not ok or image is None:
+                    self.decode_failures += 1
+                    continue
+                if math.isfinite(ms) and ms > last_ms and (ms > 0 or index == 0):
+                    time_s, last_ms = ms / 1000.0, ms
+                else:
+                    time_s = index / self.fps if self.fps else 0.0
+                    self._timestamp_fallbacks += 1
+                yield VideoFrame(index, time_s, image)
+        finally:
+            cap.release()
+
+
+class VideoWriter:
+    """Context manager writing BGR uint8 frames to an ``.mp4`` file atomically.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Final file name; it appears only when the ``with`` block completes without an exception.
+    fps : float
+        Frame rate.
+    width, height : int
+        Frame size, pixels (even numbers).
+
+    Raises
+    ------
+    InputError
+        If the file cannot be created or the encoder cannot be opened.
+    ValueError
+        If a frame has the wrong shape or type.
+
+    Notes
+    -----
+    FFmpeg picks the container from the file name, and the temporary name of :func:`reports.atomic.atomic_path`
+    ends in ``.tmp``; so the encoder writes to that name without its ``.tmp`` and the file is moved onto the
+    temporary name on close, before the atomic rename.
+    """
+
+    def __init__(self, path: str | os.PathLike[str], fps: float, width: int, height: int) -> None:
+        self.path = Path(path)
+        self.fps, self.width, self.height = float(fps), int(width), int(height)
+        self.frames_written = 0
+        self._stack = ExitStack()
+        self._writer: cv2.VideoWriter | None = None
+        self._tmp: Path | None = None
+        self._encoding: Path | None = None
+
+    def __enter__(self) -> VideoWriter:
+        try:
+            tmp = self._stack.enter_context(atomic_path(self.path, suffix=".mp4"))
+        except OSError as exc:
+            raise InputError(f"cannot write {self.path}: {exc.strerror or exc}") from exc
+        self._tmp = tmp
+        self._encoding = tmp.with_suffix("")
+        fourcc = cv2.VideoWriter_fourcc(*FOURCC)
+        writer = cv2.VideoWriter(str(self._encoding), cv2.CAP_FFMPEG, fourcc, self.fps, (self.width, self.height))
+        if not writer.isOpened():
+            self._stack.close()
+            raise InputError(f"cannot write {self.path}: the {FOURCC} video encoder did not open")
+        self._writer = writer
+        return self
+
+    def write(self, image: NDArray[np.uint8]) -> None:
+        """Append one frame, shape ``(height, width, 3)``, uint8, BGR."""
+        if self._writer is None:
+            raise RuntimeError("VideoWriter.write called outside its with block")
+        if image.dtype != np.uint8 or image.shape != (self.height, self.width, 3):
+            raise ValueError(
+                f"frames must be ({self.height}, {self.width}, 3) uint8 BGR, got {image.shape} {image.dtype}"
+            )
+        self._writer.write(image)
+        self.frames_written += 1
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        if self._writer is not None:
+            self._writer.release()
+            self._writer = None
+        try:
+            if exc_type is None and self._encoding is not None and self._tmp is not None:
+                os.replace(self._encoding, self._tmp)
+        finally:
+            if self._encoding is not None:
+                self._encoding.unlink(missing_ok=True)
+            self._stack.__exit__(exc_type, exc, tb)
