@@ -17,16 +17,27 @@ from typing import IO
 __all__ = ["atomic_path", "atomic_write", "write_bytes_atomic", "write_text_atomic"]
 
 
+def _read_umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+_UMASK = _read_umask()
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike[str], suffix: str = "") -> Iterator[Path]:
     """Yield a temporary path beside ``path``; rename it onto ``path`` when the block succeeds.
 
     For writers that need a file name (video encoders). On error the temporary file is removed.
-    ``suffix`` keeps the extension that such writers look at (e.g. ``".mp4"``).
+    ``suffix`` ends the temporary name (``.dive.mp4.XXXX.tmp.mp4``), since such writers choose the
+    container from the extension.
     """
     final = Path(path)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{final.name}.", suffix=f"{suffix}.tmp", dir=final.parent)
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{final.name}.", suffix=f".tmp{suffix}", dir=final.parent)
     os.close(fd)
+    os.chmod(tmp_name, 0o666 & ~_UMASK)  # mkstemp makes 0600; give the file the usual permissions
     tmp = Path(tmp_name)
     try:
         yield tmp

@@ -7,30 +7,22 @@ FFmpeg can write everywhere pgv runs.
 
 from __future__ import annotations
 
-import contextlib
-import os
-from pathlib import Path
-from types import TracebackType
-from typing import TYPE_CHECKING, Any, Self
+from typing import TYPE_CHECKING, Any
 
-import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from pgv.errors import InputError
 from reports.annotate import draw_analysis
-from reports.atomic import atomic_path
+from reports.video import VideoWriter
 
 if TYPE_CHECKING:
     from perceptibility.pipeline import FrameResult
 
 __all__ = ["OverlayWriter", "result_annotation"]
 
-_FOURCC = "mp4v"
 
-
-class OverlayWriter:
-    """Write annotated frames to an mp4 file, atomically.
+class OverlayWriter(VideoWriter):
+    """Write annotated frames to an mp4 file, atomically (a :class:`reports.video.VideoWriter`).
 
     Parameters
     ----------
@@ -48,39 +40,7 @@ class OverlayWriter:
     ...         overlay.write(frame, **result_annotation(result, camera.centre))
     """
 
-    def __init__(self, path: str | os.PathLike[str], fps: float, width: int, height: int) -> None:
-        if not (fps > 0 and np.isfinite(fps)):
-            raise ValueError(f"fps must be a positive number, got {fps!r}")
-        if int(width) < 1 or int(height) < 1:
-            raise ValueError(f"frame size must be positive, got {width}x{height}")
-        self.path = Path(path)
-        self.fps = float(fps)
-        self.size = (int(width), int(height))
-        self.frames_written = 0
-        self._stack: contextlib.ExitStack | None = None
-        self._writer: cv2.VideoWriter | None = None
-        self._tmp: Path | None = None
-        self._encoder_path: Path | None = None
-
-    def __enter__(self) -> Self:
-        stack = contextlib.ExitStack()
-        try:
-            self._tmp = stack.enter_context(atomic_path(self.path, suffix=".mp4"))
-        except OSError as exc:
-            raise InputError(f"{self.path}: cannot write the overlay video ({exc.strerror})") from None
-        # FFmpeg picks the container from the extension, and atomic_path's name ends in ".tmp".
-        encoder_path = self._tmp.with_suffix("")
-        stack.callback(encoder_path.unlink, missing_ok=True)
-        writer = cv2.VideoWriter(str(encoder_path), cv2.VideoWriter_fourcc(*_FOURCC), self.fps, self.size)
-        if not writer.isOpened():
-            stack.close()
-            raise InputError(f"{self.path}: OpenCV cannot open an {_FOURCC} video writer")
-        self._encoder_path = encoder_path
-        self._writer = writer
-        self._stack = stack
-        return self
-
-    def write(self, frame_bgr: NDArray[np.uint8], **annotation: Any) -> None:
+    def write(self, frame_bgr: NDArray[np.uint8], **annotation: Any) -> None:  # type: ignore[override]
         """Annotate ``frame_bgr`` with :func:`reports.annotate.draw_analysis` (its keyword arguments) and append it.
 
         Raises
@@ -88,24 +48,10 @@ class OverlayWriter:
         ValueError
             If the frame is not ``height x width`` BGR.
         """
-        if self._writer is None:
-            raise RuntimeError("OverlayWriter.write outside its with block")
-        if frame_bgr.shape[:2] != self.size[::-1]:
+        if frame_bgr.shape[:2] != (self.height, self.width):
             height, width = frame_bgr.shape[:2]
-            raise ValueError(f"frame is {width}x{height}, the video {self.size[0]}x{self.size[1]}")
-        self._writer.write(draw_analysis(frame_bgr, **annotation))
-        self.frames_written += 1
-
-    def __exit__(
-        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
-    ) -> bool | None:
-        assert self._writer is not None and self._stack is not None
-        assert self._tmp is not None and self._encoder_path is not None
-        self._writer.release()
-        self._writer = None
-        if exc_type is None:
-            os.replace(self._encoder_path, self._tmp)
-        return self._stack.__exit__(exc_type, exc, tb)
+            raise ValueError(f"frame is {width}x{height}, the video {self.width}x{self.height}")
+        super().write(draw_analysis(frame_bgr, **annotation))
 
 
 def result_annotation(result: FrameResult, image_centre: tuple[float, float], *, unit: str = "px^m") -> dict[str, Any]:

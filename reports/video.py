@@ -219,11 +219,6 @@ class VideoWriter:
     ValueError
         If a frame has the wrong shape or type.
 
-    Notes
-    -----
-    FFmpeg picks the container from the file name, and the temporary name of :func:`reports.atomic.atomic_path`
-    ends in ``.tmp``; so the encoder writes to that name without its ``.tmp`` and the file is moved onto the
-    temporary name on close, before the atomic rename.
     """
 
     def __init__(self, path: str | os.PathLike[str], fps: float, width: int, height: int) -> None:
@@ -233,7 +228,6 @@ class VideoWriter:
         self._stack = ExitStack()
         self._writer: cv2.VideoWriter | None = None
         self._tmp: Path | None = None
-        self._encoding: Path | None = None
 
     def __enter__(self) -> VideoWriter:
         try:
@@ -241,9 +235,8 @@ class VideoWriter:
         except OSError as exc:
             raise InputError(f"cannot write {self.path}: {exc.strerror or exc}") from exc
         self._tmp = tmp
-        self._encoding = tmp.with_suffix("")
         fourcc = cv2.VideoWriter_fourcc(*FOURCC)
-        writer = cv2.VideoWriter(str(self._encoding), cv2.CAP_FFMPEG, fourcc, self.fps, (self.width, self.height))
+        writer = cv2.VideoWriter(str(tmp), cv2.CAP_FFMPEG, fourcc, self.fps, (self.width, self.height))
         if not writer.isOpened():
             self._stack.close()
             raise InputError(f"cannot write {self.path}: the {FOURCC} video encoder did not open")
@@ -267,10 +260,4 @@ class VideoWriter:
         if self._writer is not None:
             self._writer.release()
             self._writer = None
-        try:
-            if exc_type is None and self._encoding is not None and self._tmp is not None:
-                os.replace(self._encoding, self._tmp)
-        finally:
-            if self._encoding is not None:
-                self._encoding.unlink(missing_ok=True)
-            self._stack.__exit__(exc_type, exc, tb)
+        self._stack.__exit__(exc_type, exc, tb)
