@@ -280,7 +280,11 @@ class AnalysisParams:
     attention, superpixels, tracking, mask, servo
         The stages' parameters.
     rule : str
-        Vertex classification rule (Section IV-A; see :mod:`perceptibility.classify`).
+        Vertex classification rule (Section IV-A; see :mod:`perceptibility.classify`). The default is
+        ``contribution``, not the paper's literal ``paper`` rule: on synthetic dives with ground truth the
+        literal rule removes the vertices *least* likely to leave the field of view (ROC AUC ≈ 0.02 against
+        ≈ 0.98; see the README's evaluation) and lets the outer FOAs drift off the target. ``paper`` stays
+        available.
     task : str
         Task space of the interaction matrix: ``rot2`` (Eq. 3 corrected; the paper's field setting),
         ``yaw`` or ``full6`` (Eq. 2; needs ``depth_m``).
@@ -303,7 +307,7 @@ class AnalysisParams:
     tracking: TrackingParams = field(default_factory=TrackingParams)
     mask: MaskParams = field(default_factory=MaskParams)
     servo: ServoParams = field(default_factory=ServoParams)
-    rule: str = "paper"
+    rule: str = "contribution"
     task: str = "rot2"
     depth_m: float | None = None
     hfov_deg: float = 90.0
