@@ -13,6 +13,7 @@ then only group the output tables.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -25,7 +26,7 @@ __all__ = ["MaskSchedule", "Segment", "mask_box"]
 
 @dataclass(frozen=True)
 class Segment:
-    """One segment of the dive: frames ``first_frame..last_frame`` (inclusive, 0-based) and its mask scales."""
+    """One segment: analyzed-frame positions ``first_frame..last_frame`` (inclusive, 0-based) and its mask scales."""
 
     index: int
     first_frame: int
@@ -64,56 +65,55 @@ class MaskSchedule:
     Parameters
     ----------
     n_frames : int
-        Number of frames in the analyzed range (``first_frame`` .. ``first_frame + n_frames - 1``).
+        Number of analyzed frames; the schedule is indexed by a frame's position ``0 .. n_frames - 1`` among
+        them.
     fps : float
-        Frame rate, used to turn boundaries given in seconds into frames.
+        Frame rate of the video, used to turn boundaries given in seconds into video frames.
     params : MaskParams
-        Scales, growth and optional explicit boundaries.
-    first_frame : int
-        Index of the first analyzed frame (``--start``).
+        Scales, growth and optional explicit boundaries (video frames or seconds).
+    start, stride : int
+        The analyzed frames are video frames ``start, start + stride, ...`` (``--start``, ``--stride``);
+        explicit boundaries are mapped from video frames to positions with them.
     """
 
-    def __init__(self, n_frames: int, fps: float, params: MaskParams, first_frame: int = 0) -> None:
+    def __init__(self, n_frames: int, fps: float, params: MaskParams, *, start: int = 0, stride: int = 1) -> None:
         if n_frames < 1:
             raise ValueError(f"n_frames must be >= 1, got {n_frames}")
         self.params = params
-        self.first_frame = first_frame
         self.n_frames = n_frames
-        starts = self._segment_starts(n_frames, fps, params, first_frame)
-        ends = [*(s - 1 for s in starts[1:]), first_frame + n_frames - 1]
+        starts = self._segment_starts(n_frames, fps, params, start, stride)
+        ends = [*(s - 1 for s in starts[1:]), n_frames - 1]
         scales = params.scales
         self.segments: tuple[Segment, ...] = tuple(
-            Segment(i + 1, s, e, *self._scale_range(i, s, e, scales, first_frame, n_frames))
+            Segment(i + 1, s, e, *self._scale_range(i, s, e, scales))
             for i, (s, e) in enumerate(zip(starts, ends, strict=True))
         )
 
     @staticmethod
-    def _segment_starts(n_frames: int, fps: float, params: MaskParams, first: int) -> list[int]:
+    def _segment_starts(n_frames: int, fps: float, params: MaskParams, start: int, stride: int) -> list[int]:
         k = len(params.scales)
         if params.boundaries is None:
-            return [first + (i * n_frames) // k for i in range(k)]
+            return [(i * n_frames) // k for i in range(k)]
         unit = fps if params.boundaries_in_seconds else 1.0
-        starts = [first + round(b * unit) for b in params.boundaries]
+        # video frame -> position of the first analyzed frame at or after it
+        starts = [max(0, math.ceil((round(b * unit) - start) / stride)) for b in params.boundaries]
         if len(starts) != k:
             raise ValueError(f"{len(starts)} segment boundaries given for {k} mask scales")
-        if starts[0] != first:
-            starts[0] = first
+        starts[0] = 0
         if any(b >= a for a, b in zip(starts[1:], starts[:-1], strict=True)):
-            raise ValueError(f"segment boundaries must increase, got {list(params.boundaries)}")
-        if starts[-1] > first + n_frames - 1:
+            raise ValueError(f"segment boundaries must increase (in analyzed frames), got {list(params.boundaries)}")
+        if starts[-1] > n_frames - 1:
             raise ValueError(f"segment boundary {params.boundaries[-1]} is past the end of the analyzed range")
         return starts
 
-    def _scale_range(
-        self, i: int, start: int, end: int, scales: Sequence[float], first: int, n_frames: int
-    ) -> tuple[float, float]:
+    def _scale_range(self, i: int, start: int, end: int, scales: Sequence[float]) -> tuple[float, float]:
         if self.params.growth == "step":
             return scales[i], scales[i]
-        return self._linear_scale(start, first, n_frames), self._linear_scale(end, first, n_frames)
+        return self._linear_scale(start), self._linear_scale(end)
 
-    def _linear_scale(self, frame: int, first: int, n_frames: int) -> float:
+    def _linear_scale(self, position: int) -> float:
         lo, hi = self.params.scales[0], self.params.scales[-1]
-        t = 0.0 if n_frames <= 1 else (frame - first) / (n_frames - 1)
+        t = 0.0 if self.n_frames <= 1 else position / (self.n_frames - 1)
         return float(lo + (hi - lo) * min(max(t, 0.0), 1.0))
 
     def segment_of(self, frame: int) -> Segment:
@@ -126,7 +126,7 @@ class MaskSchedule:
         seg = self.segment_of(frame)
         if self.params.growth == "step":
             return seg.scale_start
-        return self._linear_scale(frame, self.first_frame, self.n_frames)
+        return self._linear_scale(frame)
 
     def box_at(self, frame: int, width: int, height: int) -> tuple[int, int, int, int]:
         """Mask box ``(x0, y0, x1, y1)`` in pixels at ``frame``; see :func:`mask_box`."""

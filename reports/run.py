@@ -225,7 +225,7 @@ def analyze_video(
     _claim_run_dir(run_dir, force)
     camera = camera_for(source.width, source.height, params)
     try:
-        schedule = MaskSchedule(expected, source.fps / params.stride if source.fps else 1.0, params.mask)
+        schedule = MaskSchedule(expected, source.fps or 1.0, params.mask, start=params.start, stride=params.stride)
     except ValueError as exc:
         raise InputError(f"{video}: {exc}") from None
     record = _RunRecord(run_dir, {

@@ -66,3 +66,9 @@ def test_parsers():
         parse_boundaries("0,4s")
     with pytest.raises(ValueError, match="mask scale"):
         parse_scales("a,b")
+
+
+def test_boundaries_are_video_frames_mapped_through_start_and_stride():
+    # analyzed video frames 10, 12, 14, ...: video frame 30 is position 10, video frame 51 -> first at/after: 21
+    s = MaskSchedule(40, 25.0, MaskParams(boundaries=(0, 30, 51)), start=10, stride=2)
+    assert [g.first_frame for g in s.segments] == [0, 10, 21]
