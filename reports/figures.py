@@ -358,7 +358,7 @@ def fig5_frame(run: RunData, k: int) -> Figure:
         detail = (
             f"\nframe {frame} at {float(r['time_s']):.2f} s, status {r['status']}, {int(r['n_foas'])} FOAs, "
             f"{int(r['n_vertices'])} vertices, {int(r['n_removed'])} removed, ω = {float(r['perceptibility']):.4g} "
-            f"{_unit(run, OVERALL, 'perceptibility')} ({source})"
+            f"{_unit(run, OVERALL, 'perceptibility')}\n({source})"
         )
     fig.suptitle(
         f"Vertices and centre of the convex hull (paper Fig. 5)\n{run.video_name} — {_segment_text(segment)}{detail}",
