@@ -22,7 +22,7 @@ test: $(STAMP)
 	$(BIN)/python -m pytest
 
 demo: $(STAMP)
-	$(BIN)/pgv analyze $(SAMPLE) --out $(DEMO_RUN) --force
+	$(BIN)/pgv analyze $(SAMPLE) --out $(DEMO_RUN) --force --overlay
 	$(BIN)/pgv plot $(DEMO_RUN)
 
 bench: $(STAMP)
