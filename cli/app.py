@@ -15,7 +15,7 @@ from typing import Annotated, Any
 import typer
 from typer.core import TyperGroup
 
-from cli import analyze, evaluate, plot, simulate
+from cli import analyze, batch, evaluate, plot, simulate
 from pgv import __version__
 from pgv.errors import PgvError
 
@@ -24,7 +24,8 @@ _click = sys.modules[typer.BadParameter.__module__]
 
 
 def _fail(message: str, code: int) -> None:
-    typer.echo(f"pgv: {message}", err=True)
+    line = " ".join(part.strip() for part in message.splitlines() if part.strip())  # OpenCV errors span lines
+    typer.echo(f"pgv: {line}", err=True)
     sys.exit(code)
 
 
@@ -67,6 +68,7 @@ app = typer.Typer(
 )
 app.command("analyze")(analyze.analyze)
 app.command("plot")(plot.plot)
+app.command("batch")(batch.batch)
 app.command("simulate")(simulate.simulate)
 app.command("evaluate")(evaluate.evaluate)
 

@@ -1,26 +1,43 @@
 """``pgv simulate``: render a synthetic reef approach with its ground truth (SPEC §10).
 
 Parses and validates the options into :class:`perceptibility.synthetic.SimulationParams`, then hands them to
-:func:`reports.truth.record_dive`, which writes ``DIVE.mp4`` and ``DIVE.truth.json``.
+:func:`reports.truth.record_dive`, which writes ``DIVE.mp4`` and ``DIVE.truth.json``. With ``--closed-loop`` the
+frames come from :func:`perceptibility.synthetic.closed_loop.fly_closed_loop`: pgv's pipeline steers the yaw while
+the dive is rendered, and the truth holds the flown poses. Either way the command reports how well the target centre
+stayed at the image centre (:func:`perceptibility.synthetic.closed_loop.centring_summary`); a closed loop is
+compared with the same vehicle flying open loop (servo off, same seed and initial heading).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import json
+import math
 import re
 import sys
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
+from cli import options as o
 from perceptibility.camera import DEFAULT_HFOV_DEG
+from perceptibility.params import AnalysisParams
 from perceptibility.synthetic import DiveSimulator, SimulationParams, TrajectoryParams, WaterParams
+from perceptibility.synthetic.closed_loop import (
+    CENTRED_FRACTION,
+    CentringSummary,
+    VehicleParams,
+    centring_summary,
+    fly_closed_loop,
+    open_loop_truths,
+)
 from pgv.errors import UsageError
 from reports.truth import record_dive, truth_path_for
 
 _SIZE = re.compile(r"^\s*(\d+)\s*[xX]\s*(\d+)\s*$")
 _DEFAULTS = SimulationParams()
+_VEHICLE = VehicleParams()
 
 
 def parse_size(text: str) -> tuple[int, int]:
@@ -65,6 +82,46 @@ def build_params(
         raise UsageError(str(exc)) from exc
 
 
+def build_closed_loop(
+    *,
+    kp: float | None,
+    kd: float | None,
+    vehicle_tau: float | None,
+    max_yaw_rate: float | None,
+    initial_yaw: float | None,
+) -> tuple[AnalysisParams, VehicleParams]:
+    """The flying pipeline's parameters and the vehicle of the ``--closed-loop`` options (``None``: default).
+
+    Raises
+    ------
+    UsageError
+        If a value is invalid.
+    """
+    given = {
+        "yaw_time_constant_s": vehicle_tau,
+        "max_yaw_rate_deg_s": max_yaw_rate,
+        "initial_yaw_deg": initial_yaw,
+    }
+    try:
+        analysis = AnalysisParams.from_options(yaw_kp=kp, yaw_kd=kd)
+        vehicle = dataclasses.replace(_VEHICLE, **{k: v for k, v in given.items() if v is not None})
+    except ValueError as exc:
+        raise UsageError(str(exc)) from exc
+    return analysis, vehicle
+
+
+def _json_numbers(values: dict[str, Any]) -> dict[str, Any]:
+    """NaN (undefined) becomes ``None``: JSON has no NaN."""
+    return {k: None if isinstance(v, float) and not math.isfinite(v) else v for k, v in values.items()}
+
+
+def _centring_line(label: str, summary: CentringSummary) -> str:
+    return (
+        f"{label} {100 * summary.within_horizontal:.1f}% of frames horizontally "
+        f"({100 * summary.within_distance:.1f}% in distance), median |dx| {summary.median_abs_dx_px:.1f} px"
+    )
+
+
 def simulate(
     out: Annotated[
         Path,
@@ -87,11 +144,50 @@ def simulate(
     ] = WaterParams.turbidity,
     sway: Annotated[float, typer.Option(help="Bound on the yaw sway, degrees.")] = TrajectoryParams.sway_deg,
     hfov: Annotated[float, typer.Option(help="Horizontal field of view, degrees.")] = DEFAULT_HFOV_DEG,
+    closed_loop: Annotated[
+        bool,
+        typer.Option(
+            "--closed-loop", help="pgv's pipeline analyzes each frame as it is rendered and its yaw-rate command "
+            "steers the vehicle; the sway is a disturbance. The truth holds the flown poses."
+        ),
+    ] = False,
+    kp: o.Kp = None,
+    kd: o.Kd = None,
+    vehicle_tau: Annotated[
+        float | None,
+        typer.Option(
+            "--vehicle-tau",
+            help=f"Time constant of the vehicle's yaw rate following the command, seconds (--closed-loop). "
+            f"[default: {_VEHICLE.yaw_time_constant_s:g}]",
+        ),
+    ] = None,
+    max_yaw_rate: Annotated[
+        float | None,
+        typer.Option(
+            "--max-yaw-rate",
+            help=f"Largest yaw rate the vehicle turns at, degrees/s (--closed-loop). "
+            f"[default: {_VEHICLE.max_yaw_rate_deg_s:g}]",
+        ),
+    ] = None,
+    initial_yaw: Annotated[
+        float | None,
+        typer.Option(
+            "--initial-yaw",
+            help="Heading error at the start, degrees, positive to the right of the target (--closed-loop; the "
+            "open-loop comparison keeps it). [default: 0]",
+        ),
+    ] = None,
+    as_json: o.Json = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress or summary on stderr.")] = False,
 ) -> None:
     """Render a synthetic dive: a camera approaching a reef target, with ground truth per frame."""
     if out.suffix.lower() != ".mp4":
         raise UsageError(f"--out must name an .mp4 file, got {str(out)!r}")
+    loop_options = {"--kp": kp, "--kd": kd, "--vehicle-tau": vehicle_tau, "--max-yaw-rate": max_yaw_rate,
+                    "--initial-yaw": initial_yaw}
+    stray = [name for name, value in loop_options.items() if value is not None]
+    if stray and not closed_loop:
+        raise UsageError(f"{', '.join(stray)} only apply with --closed-loop")
     params = build_params(
         seed=seed,
         duration=duration,
@@ -103,6 +199,9 @@ def simulate(
         sway=sway,
         hfov=hfov,
     )
+    analysis, vehicle = build_closed_loop(
+        kp=kp, kd=kd, vehicle_tau=vehicle_tau, max_yaw_rate=max_yaw_rate, initial_yaw=initial_yaw
+    )
     n = params.frame_count
     simulator = DiveSimulator(params)
 
@@ -111,10 +210,41 @@ def simulate(
             typer.echo(f"\rpgv simulate: frame {done}/{n}", err=True, nl=done == n)
 
     show_progress = not quiet and sys.stderr.isatty()
-    record_dive(simulator, out, progress=progress if show_progress else None)
+    if closed_loop:
+        flight = (f.frame for f in fly_closed_loop(simulator, analysis, vehicle))
+        parameters: dict[str, Any] = {
+            **params.to_dict(),
+            "closed_loop": {"vehicle": dataclasses.asdict(vehicle), "analysis": analysis.to_dict()},
+        }
+        truth = record_dive(simulator, out, frames=flight, parameters=parameters,
+                            progress=progress if show_progress else None)
+    else:
+        truth = record_dive(simulator, out, progress=progress if show_progress else None)
+    centring = {("closed_loop" if closed_loop else "open_loop"): centring_summary(
+        list(truth.target_polygon_px), truth.camera
+    )}
+    if closed_loop:
+        open_loop = open_loop_truths(simulator, yaw_offset_deg=vehicle.initial_yaw_deg)
+        centring["open_loop"] = centring_summary([t.target_polygon_px for t in open_loop], truth.camera)
+    if as_json:
+        summary = {
+            "video": str(out),
+            "truth": str(truth_path_for(out)),
+            "frames": n,
+            "closed_loop": closed_loop,
+            "centring": {k: _json_numbers(dataclasses.asdict(v)) for k, v in centring.items()},
+        }
+        typer.echo(json.dumps(summary, indent=2))
     if not quiet:
         typer.echo(
             f"pgv simulate: wrote {out} ({n} frames, {params.width}x{params.height} at {params.fps:g} fps) "
             f"and {truth_path_for(out)}",
+            err=True,
+        )
+        first = next(iter(centring.values()))
+        typer.echo(
+            f"pgv simulate: target centre within {first.tolerance_px:g} px ({100 * CENTRED_FRACTION:g}% of the "
+            f"width) of the image centre: "
+            + "; ".join(_centring_line(k.replace("_", " "), v) for k, v in centring.items()),
             err=True,
         )

@@ -124,17 +124,41 @@ def normalization_operator(feature: NDArray[np.float32], *, peak_threshold: floa
     so a plateau or two tied adjacent pixels count once: otherwise a flat-topped peak would be its own
     "other maximum" and be zeroed.
     """
-    peak = float(feature.max())
-    if peak <= 0.0:
-        return feature
-    is_max = cv2.dilate(feature, _BEFORE) < feature
-    is_max &= cv2.dilate(feature, _AFTER) <= feature
-    is_max &= feature > peak_threshold * peak
-    maxima = feature[is_max]
-    if maxima.size <= 1:
-        return feature
-    mean_others = (float(maxima.sum(dtype=np.float64)) - peak) / (maxima.size - 1)
-    return feature * np.float32((1.0 - mean_others / peak) ** 2)
+    h, w = feature.shape
+    stack = _map_stack(1, h, w)
+    stack[0, :h] = feature
+    return feature * _normalization_factors(stack, h, peak_threshold=peak_threshold)[0]
+
+
+def _map_stack(n: int, h: int, w: int, channels: int = 1) -> NDArray[np.float32]:
+    """``(n, h + 1, w[, channels])`` float32 stack of n maps, each followed by a row of −inf.
+
+    Stacked this way, the maps are one image to :func:`_normalization_factors`: a −inf row is what dilation
+    assumes beyond an image's border, so no map sees its neighbours.
+    """
+    stack = np.empty((n, h + 1, w, channels) if channels > 1 else (n, h + 1, w), np.float32)
+    stack[:, h] = -np.inf
+    return stack
+
+
+def _normalization_factors(stack: NDArray[np.float32], h: int, *, peak_threshold: float) -> NDArray[np.float32]:
+    """N(·)'s factor ``(1 − m̄ / M)²`` of every map of a single-channel :func:`_map_stack`, shape ``(n,)``.
+
+    1 for a map with no other local maximum above the threshold, or with no positive value (left unchanged).
+    """
+    n, _, w = stack.shape
+    if n == 0:
+        return np.ones(0, np.float32)
+    tall = stack.reshape(-1, w)
+    is_max = (cv2.dilate(tall, _BEFORE) < tall) & (cv2.dilate(tall, _AFTER) <= tall)
+    maps = stack[:, :h]
+    peak = maps.max(axis=(1, 2)).astype(np.float64)
+    is_max = is_max.reshape(stack.shape)[:, :h] & (maps > (peak_threshold * peak)[:, None, None])
+    count = is_max.sum(axis=(1, 2))
+    total = np.where(is_max, maps, 0.0).sum(axis=(1, 2), dtype=np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        factor = (1.0 - (total - peak) / (count - 1) / peak) ** 2
+    return np.where((peak > 0.0) & (count > 1), factor, 1.0).astype(np.float32)
 
 
 def saliency_from_lab(lab: NDArray[np.float32], *, params: AttentionParams) -> NDArray[np.float32]:
@@ -160,24 +184,30 @@ def saliency_from_lab(lab: NDArray[np.float32], *, params: AttentionParams) -> N
         pyramid.append(cv2.pyrDown(pyramid[-1]).reshape(-1, (pyramid[-1].shape[1] + 1) // 2, 3))
     top = len(pyramid) - 1
     sum_h, sum_w = pyramid[min(params.sum_level - params.base_level, top)].shape[:2]
-    conspicuity = [np.zeros((sum_h, sum_w), np.float32) for _ in range(3)]
-    for c in params.centre_levels:
-        for delta in params.surround_deltas:
-            if c + delta - params.base_level > top:
-                continue  # the image is too small for this surround
-            centre = pyramid[c - params.base_level]
-            surround = cv2.resize(pyramid[c + delta - params.base_level], (centre.shape[1], centre.shape[0]))
-            # Area-averaged down to the sum level, where N(·) runs (as in Walther & Koch's SaliencyToolbox):
-            # a small peak keeps its energy instead of falling between bilinear samples.
-            feature = cv2.resize(cv2.absdiff(centre, surround), (sum_w, sum_h), interpolation=cv2.INTER_AREA)
-            for k, plane in enumerate(cv2.split(feature.reshape(sum_h, sum_w, 3))):
-                conspicuity[k] += normalization_operator(
-                    plane.reshape(sum_h, sum_w), peak_threshold=params.peak_threshold
-                )
+    pairs = [
+        (c - params.base_level, c + delta - params.base_level)
+        for c in params.centre_levels
+        for delta in params.surround_deltas
+        if c + delta - params.base_level <= top  # else the image is too small for this surround
+    ]
+    # Every feature map, area-averaged down to the sum level where N(·) runs (as in Walther & Koch's
+    # SaliencyToolbox: a small peak keeps its energy instead of falling between bilinear samples), in one stack.
+    features = _map_stack(len(pairs), sum_h, sum_w, 3)
+    for k, (centre_level, surround_level) in enumerate(pairs):
+        centre = pyramid[centre_level]
+        surround = cv2.resize(pyramid[surround_level], (centre.shape[1], centre.shape[0]))
+        cv2.resize(cv2.absdiff(centre, surround), (sum_w, sum_h), dst=features[k, :sum_h], interpolation=cv2.INTER_AREA)
+    # Channel-planar from here on, (pair, channel, y, x): numpy reduces slowly over a trailing axis of 3.
+    planes = np.ascontiguousarray(features.transpose(0, 3, 1, 2)).reshape(-1, sum_h + 1, sum_w)
+    factors = _normalization_factors(planes, sum_h, peak_threshold=params.peak_threshold)
+    weighted = planes[:, :sum_h] * factors[:, None, None]
+    conspicuity = _map_stack(3, sum_h, sum_w)
+    conspicuity[:, :sum_h] = weighted.reshape(len(pairs), 3, sum_h, sum_w).sum(axis=0)
+    factors = _normalization_factors(conspicuity, sum_h, peak_threshold=params.peak_threshold)
     weights = np.array([params.weight_intensity, params.weight_yellow_blue, params.weight_red_cyan])
     combined = np.zeros((sum_h, sum_w), np.float32)
-    for plane, weight in zip(conspicuity, weights / weights.sum(), strict=True):
-        combined += normalization_operator(plane, peak_threshold=params.peak_threshold) * np.float32(weight)
+    for plane, factor, weight in zip(conspicuity[:, :sum_h], factors, weights / weights.sum(), strict=True):
+        combined += plane * factor * np.float32(weight)
     saliency = cv2.resize(combined, (w, h), interpolation=cv2.INTER_LINEAR).reshape(h, w)
     peak = float(saliency.max())
     if peak <= _NO_CONTRAST:

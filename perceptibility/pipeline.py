@@ -6,7 +6,10 @@ I/O; :mod:`reports.run` streams its results into the run folder.
 
 Order of operations within frame ``t``:
 
-1. the mask box of frame ``t`` (:class:`perceptibility.mask.MaskSchedule`);
+1. the mask box of frame ``t`` (:class:`perceptibility.mask.MaskSchedule`), the mask sub-image downsampled to the
+   processing size and the grayscale frame halved to the tracker's size: :meth:`Analyzer.prepare`, the only work
+   on the full-resolution frame. It depends on nothing but the frame and its position, so a caller may run it
+   ahead, in the thread that decodes (:mod:`reports.prefetch`), and hand the result to :meth:`Analyzer.process`;
 2. saliency and superpixel candidates in the mask (:mod:`perceptibility.superpixels`, SPEC §4);
 3. the tracker matches the FOAs of frame ``t − 1`` (including the replacements made there) to the
    candidates (SPEC §5); lost FOAs drop out;
@@ -33,10 +36,10 @@ from perceptibility.hull import hull_centre
 from perceptibility.mask import MaskSchedule
 from perceptibility.params import AnalysisParams
 from perceptibility.servo import PitchServo, YawServo, servo_error
-from perceptibility.superpixels import find_candidates
-from perceptibility.tracking import FoaTracker
+from perceptibility.superpixels import MaskImage, candidates_from, mask_attention, mask_image
+from perceptibility.tracking import FoaTracker, LkImage
 
-__all__ = ["Analyzer", "FrameResult"]
+__all__ = ["Analyzer", "FrameResult", "PreparedFrame"]
 
 
 @dataclass(frozen=True)
@@ -121,7 +124,26 @@ class FrameResult:
         return int(self.is_new.sum())
 
 
-_STAGES = ("attention", "tracking", "classification", "servo")
+@dataclass(frozen=True, eq=False)
+class PreparedFrame:
+    """The full-resolution work on one frame (:meth:`Analyzer.prepare`); the rest of the analysis uses only this.
+
+    Attributes
+    ----------
+    position : int
+        Position of the frame among the analyzed frames.
+    mask : MaskImage
+        The mask sub-image at processing resolution (:func:`perceptibility.superpixels.mask_image`).
+    lk_image : LkImage
+        The grayscale frame at the tracker's resolution (:meth:`perceptibility.tracking.FoaTracker.lk_image`).
+    """
+
+    position: int
+    mask: MaskImage
+    lk_image: LkImage
+
+
+_STAGES = ("prepare", "attention", "superpixels", "tracking", "classification", "servo")
 
 
 class Analyzer:
@@ -146,8 +168,8 @@ class Analyzer:
         self.pitch = PitchServo(kp=params.servo.pitch_kp, kd=params.servo.pitch_kd)
         self._depths = None
         self._last_time: float | None = None
-        self._pending_new = np.empty(0, dtype=np.int64)
-        self._frames_without_candidates = 0
+        self._pending_new: set[int] = set()
+        self._frames_without_salient_point = 0
         self._frames_unclassified = 0
         self.timings: dict[str, float] = dict.fromkeys(_STAGES, 0.0)
 
@@ -156,8 +178,34 @@ class Analyzer:
             return None
         return np.full(n, float(self.params.depth_m))
 
+    def prepare(self, frame_bgr: NDArray[np.uint8], position: int) -> PreparedFrame:
+        """The full-resolution work on one frame (module docstring, step 1); thread-safe.
+
+        It reads only the frame, the schedule and the parameters, so another thread may prepare the coming frames
+        while :meth:`process` analyzes this one; its time is counted under ``timings["prepare"]``.
+
+        Parameters
+        ----------
+        frame_bgr : (H, W, 3) ndarray, uint8, BGR
+        position : int
+            0-based position of the frame among the analyzed frames (indexes the mask schedule).
+
+        Raises
+        ------
+        ValueError
+            If the frame is not a non-empty (H, W, 3) uint8 image.
+        """
+        t0 = time.perf_counter()
+        box = self.schedule.box_at(position, self.camera.width, self.camera.height)
+        mask = mask_image(
+            frame_bgr, box, attention_params=self.params.attention, superpixel_params=self.params.superpixels
+        )
+        prepared = PreparedFrame(position, mask, self.tracker.lk_image(cv2.cvtColor(frame_bgr, cv2.COLOR_BGR2GRAY)))
+        self.timings["prepare"] += time.perf_counter() - t0
+        return prepared
+
     def process(self, frame_bgr: NDArray[np.uint8], position: int, time_s: float, *,
-                source_frame: int | None = None) -> FrameResult:
+                source_frame: int | None = None, prepared: PreparedFrame | None = None) -> FrameResult:
         """Analyze one frame.
 
         Parameters
@@ -169,18 +217,27 @@ class Analyzer:
             Presentation time in seconds (drives the servo's derivative).
         source_frame : int, optional
             Frame index in the video (differs from ``position`` with ``--stride``/``--start``).
+        prepared : PreparedFrame, optional
+            :meth:`prepare` of this frame, if the caller made it already (e.g. in a decoding thread).
+
+        Raises
+        ------
+        ValueError
+            If ``prepared`` is of another position, or as :meth:`prepare`.
         """
+        if prepared is None:
+            prepared = self.prepare(frame_bgr, position)
+        elif prepared.position != position:
+            raise ValueError(f"prepared frame is of position {prepared.position}, not {position}")
         t0 = time.perf_counter()
         cam = self.camera
         segment = self.schedule.segment_of(position)
         scale = self.schedule.scale_at(position)
-        box = self.schedule.box_at(position, cam.width, cam.height)
-        candidates = find_candidates(
-            frame_bgr, box, attention_params=self.params.attention, superpixel_params=self.params.superpixels
-        )
+        attention = mask_attention(prepared.mask, attention_params=self.params.attention)
+        ta = time.perf_counter()
+        candidates = candidates_from(attention, superpixel_params=self.params.superpixels)
         t1 = time.perf_counter()
-        gray = cv2.cvtColor(frame_bgr, cv2.COLOR_BGR2GRAY)
-        foas = self.tracker.update(candidates, gray=gray)
+        foas = self.tracker.update(candidates, gray=prepared.lk_image)
         t2 = time.perf_counter()
 
         n = foas.ids.size
@@ -196,7 +253,8 @@ class Analyzer:
         t3 = time.perf_counter()
 
         kept = foas.xy[~removed]
-        centre = hull_centre(kept if kept.shape[0] >= 1 else foas.xy)
+        # With nothing (or everything) removed this is the hull of all the FOAs, which classification has.
+        centre = hull_centre(kept) if 0 < kept.shape[0] < n else cls.centre
         error = servo_error(centre, cam)
         error_px, error_rad = np.asarray(error.px, dtype=float), np.asarray(error.rad, dtype=float)
         dt = None if self._last_time is None else time_s - self._last_time
@@ -208,16 +266,17 @@ class Analyzer:
         self._last_time = time_s
         t4 = time.perf_counter()
 
-        is_new = foas.is_new | np.isin(foas.ids, self._pending_new)
+        is_new = foas.is_new | np.array([i in self._pending_new for i in foas.ids.tolist()], bool)
         replaced = self.tracker.replace(foas.ids[removed], candidates)
-        self._pending_new = replaced.new_ids
-        if candidates.xy.shape[0] == 0:
-            self._frames_without_candidates += 1
+        self._pending_new = set(replaced.new_ids.tolist())
+        if not np.any(candidates.saliency > 0):  # no candidate, or a flat frame (all black, uniform grey)
+            self._frames_without_salient_point += 1
         if not cls.classified:
             self._frames_unclassified += 1
         t5 = time.perf_counter()
 
-        self.timings["attention"] += t1 - t0
+        self.timings["attention"] += ta - t0
+        self.timings["superpixels"] += t1 - ta
         self.timings["tracking"] += (t2 - t1) + (t5 - t4)
         self.timings["classification"] += t3 - t2
         self.timings["servo"] += t4 - t3
@@ -227,7 +286,7 @@ class Analyzer:
             time_s=time_s,
             segment=segment.index,
             mask_scale=scale,
-            mask_box=box,
+            mask_box=prepared.mask.roi,
             ids=foas.ids,
             xy=foas.xy,
             saliency=foas.saliency,
@@ -253,8 +312,8 @@ class Analyzer:
     def warnings(self) -> list[str]:
         """Conditions worth a line in the manifest (valid but poor input)."""
         out = []
-        if self._frames_without_candidates:
-            out.append(f"{self._frames_without_candidates} frame(s) had no salient candidate point")
+        if self._frames_without_salient_point:
+            out.append(f"{self._frames_without_salient_point} frame(s) had no salient candidate point")
         if self._frames_unclassified:
             out.append(f"{self._frames_unclassified} frame(s) could not be classified (see the status column)")
         return out

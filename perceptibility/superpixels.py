@@ -6,12 +6,17 @@ then SLIC superpixels (Achanta et al. 2012) on the same stretched lαβ image, t
 centroids ranked by mean saliency; the most relevant point is the first (SPEC §4, last item).
 
 SLIC here is pgv's own vectorized implementation, because ``skimage.segmentation.slic`` costs ~0.9 ms per
-iteration on a 160 × 90 image, a large share of the per-frame budget (SPEC §12), and this one ~0.3 ms. It is the same
+iteration on a 160 × 90 image, a large share of the per-frame budget (SPEC §12), and this one ~0.1 ms. It is the same
 local k-means in (colour, compactness · position / step) space, seeded on a regular grid of step S; the
-processing size is rounded to a multiple of S so the grid tiles the image, and each pixel chooses among the
-centres seeded in its own and the 8 surrounding cells — SLIC's 2S × 2S search window seen from the pixel side.
+processing size is rounded to a multiple of S so the grid tiles the image. SLIC compares a centre only with the
+pixels of the 2S × 2S window around it; seen from a pixel, the seeds whose windows cover it are the 2 × 2 nearest,
+so each pixel chooses among those 4 centres (pixels are grouped into blocks that share them).
 No connectivity post-processing: a superpixel smaller than ``min_area_fraction`` of a cell is a fragment and
 gives no candidate.
+
+:func:`find_candidates` is three steps: :func:`mask_image` (the only one that reads the full-resolution frame: the
+mask sub-image downsampled once), :func:`mask_attention` (colour and saliency) and :func:`candidates_from`
+(superpixels and descriptors); :class:`perceptibility.pipeline.Analyzer` runs the first ahead and times the others.
 """
 
 from __future__ import annotations
@@ -21,6 +26,7 @@ import operator
 from dataclasses import dataclass
 from functools import lru_cache
 
+import cv2
 import numpy as np
 from numpy.typing import NDArray
 
@@ -28,7 +34,16 @@ from perceptibility.attention import downsample, lab_for_attention, processing_s
 from perceptibility.colour import check_bgr_image
 from perceptibility.params import AttentionParams, SuperpixelParams
 
-__all__ = ["Candidates", "find_candidates", "slic_labels"]
+__all__ = [
+    "Candidates",
+    "MaskAttention",
+    "MaskImage",
+    "candidates_from",
+    "find_candidates",
+    "mask_attention",
+    "mask_image",
+    "slic_labels",
+]
 
 Roi = tuple[int, int, int, int]
 
@@ -78,6 +93,121 @@ class Candidates:
         return (p[:, 0] >= x0 - 0.5) & (p[:, 0] <= x1 - 0.5) & (p[:, 1] >= y0 - 0.5) & (p[:, 1] <= y1 - 0.5)
 
 
+@dataclass(frozen=True, eq=False)
+class MaskImage:
+    """The mask sub-image of one frame at processing resolution: all the full-resolution work attention needs.
+
+    Attributes
+    ----------
+    bgr : (h, w, 3) ndarray, uint8
+        ``frame[y0:y1, x0:x1]`` area-downsampled (:func:`perceptibility.attention.downsample`) so that its longer
+        side is about ``long_side`` and both sides are multiples of ``step``.
+    roi : (x0, y0, x1, y1) tuple of int
+        The mask sub-image in full-frame pixels.
+    step : int
+        Superpixel grid step, processing pixels.
+    """
+
+    bgr: NDArray[np.uint8]
+    roi: Roi
+    step: int
+
+
+@dataclass(frozen=True, eq=False)
+class MaskAttention:
+    """The mask sub-image after attention, as the superpixels take it.
+
+    Attributes
+    ----------
+    lab : (h, w, 3) ndarray, float32
+        Stretched lαβ (:func:`perceptibility.attention.lab_for_attention`); ``h`` and ``w`` multiples of ``step``.
+    saliency : (h, w) ndarray, float32, in [0, 1]
+        Saliency map (:func:`perceptibility.attention.saliency_from_lab`).
+    roi : (x0, y0, x1, y1) tuple of int
+        The mask sub-image in full-frame pixels.
+    step : int
+        Superpixel grid step, processing pixels.
+    """
+
+    lab: NDArray[np.float32]
+    saliency: NDArray[np.float32]
+    roi: Roi
+    step: int
+
+
+def mask_image(
+    image_bgr: NDArray[np.uint8],
+    roi: Roi | None = None,
+    *,
+    attention_params: AttentionParams | None = None,
+    superpixel_params: SuperpixelParams | None = None,
+) -> MaskImage:
+    """The mask sub-image of one frame, downsampled once to the processing size (first step of :func:`find_candidates`).
+
+    The processing size is a multiple of the superpixel grid step, and its one image feeds colour, saliency and the
+    superpixels. Parameters and errors as :func:`find_candidates`.
+    """
+    attention_params = AttentionParams() if attention_params is None else attention_params
+    superpixel_params = SuperpixelParams() if superpixel_params is None else superpixel_params
+    check_bgr_image(image_bgr)
+    x0, y0, x1, y1 = _check_roi(roi, image_bgr.shape[1], image_bgr.shape[0])
+    roi_w, roi_h = x1 - x0, y1 - y0
+    nominal_w, nominal_h = processing_size(roi_w, roi_h, long_side=attention_params.long_side)
+    step = max(1, round(math.sqrt(nominal_w * nominal_h / superpixel_params.n_segments)))
+    size = processing_size(roi_w, roi_h, long_side=attention_params.long_side, multiple=step)
+    return MaskImage(downsample(image_bgr[y0:y1, x0:x1], size), (x0, y0, x1, y1), step)
+
+
+def mask_attention(mask: MaskImage, *, attention_params: AttentionParams | None = None) -> MaskAttention:
+    """Stretched lαβ and saliency of a :class:`MaskImage` (SPEC §4; second step of :func:`find_candidates`)."""
+    attention_params = AttentionParams() if attention_params is None else attention_params
+    lab = lab_for_attention(mask.bgr, params=attention_params)
+    return MaskAttention(lab, saliency_from_lab(lab, params=attention_params), mask.roi, mask.step)
+
+
+def candidates_from(attention: MaskAttention, *, superpixel_params: SuperpixelParams | None = None) -> Candidates:
+    """Superpixels, descriptors and candidate points of an attended mask (last step of :func:`find_candidates`).
+
+    Parameters
+    ----------
+    attention : MaskAttention
+        From :func:`mask_attention`.
+    superpixel_params : SuperpixelParams, optional
+        Defaults to ``SuperpixelParams()``; ``n_segments`` was already used by :func:`mask_image`.
+
+    Returns
+    -------
+    Candidates
+        As :func:`find_candidates`.
+    """
+    superpixel_params = SuperpixelParams() if superpixel_params is None else superpixel_params
+    lab, saliency, step = attention.lab, attention.saliency, attention.step
+    x0, y0, x1, y1 = attention.roi
+    sums, _ = _local_kmeans(
+        lab, saliency, step=step, compactness=superpixel_params.compactness, n_iter=superpixel_params.n_iter
+    )
+    count = sums[:, _COUNT]
+    keep = np.flatnonzero(count >= max(1.0, superpixel_params.min_area_fraction * step * step))
+    means = sums[keep] / count[keep, None]
+    order = np.argsort(-means[:, _SALIENCY], kind="stable")
+    keep, means = keep[order], means[order]
+    # Processing pixel centres -> full frame: the resize maps the ROI's extent onto the processing image's.
+    scale_x, scale_y = (x1 - x0) / lab.shape[1], (y1 - y0) / lab.shape[0]
+    xy = np.column_stack([x0 - 0.5 + (means[:, _X] + 0.5) * scale_x, y0 - 0.5 + (means[:, _Y] + 0.5) * scale_y])
+    candidates = Candidates(
+        xy=xy,
+        colour=means[:, _LAB].astype(np.float32),
+        saliency=np.clip(means[:, _SALIENCY], 0.0, 1.0).astype(np.float32),
+        area=count[keep] * (scale_x * scale_y),
+        roi=attention.roi,
+        saliency_map=saliency,
+        step_px=float(step * math.sqrt(scale_x * scale_y)),
+    )
+    for array in (candidates.xy, candidates.colour, candidates.saliency, candidates.area, saliency):
+        array.setflags(write=False)
+    return candidates
+
+
 def find_candidates(
     image_bgr: NDArray[np.uint8],
     roi: Roi | None = None,
@@ -86,6 +216,8 @@ def find_candidates(
     superpixel_params: SuperpixelParams | None = None,
 ) -> Candidates:
     """Saliency map, superpixels and candidate points of the mask sub-image of one frame (SPEC §4).
+
+    :func:`mask_image`, :func:`mask_attention` and :func:`candidates_from` in turn.
 
     Parameters
     ----------
@@ -107,41 +239,8 @@ def find_candidates(
     ValueError
         If the image is not a non-empty (H, W, 3) uint8 array or the ROI is empty or outside the frame.
     """
-    attention_params = AttentionParams() if attention_params is None else attention_params
-    superpixel_params = SuperpixelParams() if superpixel_params is None else superpixel_params
-    check_bgr_image(image_bgr)
-    x0, y0, x1, y1 = _check_roi(roi, image_bgr.shape[1], image_bgr.shape[0])
-    roi_w, roi_h = x1 - x0, y1 - y0
-
-    nominal_w, nominal_h = processing_size(roi_w, roi_h, long_side=attention_params.long_side)
-    step = max(1, round(math.sqrt(nominal_w * nominal_h / superpixel_params.n_segments)))
-    size = processing_size(roi_w, roi_h, long_side=attention_params.long_side, multiple=step)
-    lab = lab_for_attention(downsample(image_bgr[y0:y1, x0:x1], size), params=attention_params)
-    saliency = saliency_from_lab(lab, params=attention_params)
-    sums, _ = _local_kmeans(
-        lab, saliency, step=step, compactness=superpixel_params.compactness, n_iter=superpixel_params.n_iter
-    )
-
-    count = sums[:, _COUNT]
-    keep = np.flatnonzero(count >= max(1.0, superpixel_params.min_area_fraction * step * step))
-    means = sums[keep] / count[keep, None]
-    order = np.argsort(-means[:, _SALIENCY], kind="stable")
-    keep, means = keep[order], means[order]
-    # Processing pixel centres -> full frame: the resize maps the ROI's extent onto the processing image's.
-    scale_x, scale_y = roi_w / size[0], roi_h / size[1]
-    xy = np.column_stack([x0 - 0.5 + (means[:, _X] + 0.5) * scale_x, y0 - 0.5 + (means[:, _Y] + 0.5) * scale_y])
-    candidates = Candidates(
-        xy=xy,
-        colour=means[:, :3].astype(np.float32),
-        saliency=np.clip(means[:, _SALIENCY], 0.0, 1.0).astype(np.float32),
-        area=count[keep] * (scale_x * scale_y),
-        roi=(x0, y0, x1, y1),
-        saliency_map=saliency,
-        step_px=float(step * math.sqrt(scale_x * scale_y)),
-    )
-    for array in (candidates.xy, candidates.colour, candidates.saliency, candidates.area, saliency):
-        array.setflags(write=False)
-    return candidates
+    mask = mask_image(image_bgr, roi, attention_params=attention_params, superpixel_params=superpixel_params)
+    return candidates_from(mask_attention(mask, attention_params=attention_params), superpixel_params=superpixel_params)
 
 
 def slic_labels(features: NDArray[np.float32], *, step: int, compactness: float, n_iter: int) -> NDArray[np.intp]:
@@ -180,10 +279,7 @@ def slic_labels(features: NDArray[np.float32], *, step: int, compactness: float,
     _, labels = _local_kmeans(
         features, np.zeros((h, w), np.float32), step=step, compactness=compactness, n_iter=n_iter, want_labels=True
     )
-    index = _grid(h, w, step)[0]
-    image = np.empty(h * w, np.intp)
-    image[index.ravel()] = labels.ravel()
-    return image.reshape(h, w)
+    return labels
 
 
 def _check_roi(roi: Roi | None, width: int, height: int) -> Roi:
@@ -198,37 +294,88 @@ def _check_roi(roi: Roi | None, width: int, height: int) -> Roi:
     return x0, y0, x1, y1
 
 
-# Rows of the per-pixel value stack of the k-means (l, α, β, x, y, 1, saliency), columns of its per-superpixel sums.
-_X, _Y, _COUNT, _SALIENCY = 3, 4, 5, 6
+# Rows of the per-pixel value stack of the k-means (x, y, 1, l, α, β, saliency), columns of its per-superpixel sums:
+# the distance reads rows x … β and the colour and saliency rows are filled together, both contiguous.
+_X, _Y, _COUNT, _SALIENCY = 0, 1, 2, 6
+_LAB = slice(3, 6)
+_N_VALUES = 7
 # Distance offset of a centre that does not exist: larger than any real distance, far below float32 overflow.
 _FAR = 1e30
+# The 4 candidate cells of a block, as (row, column) offsets from the block.
+_CANDIDATES = ((-1, -1), (-1, 0), (0, -1), (0, 0))
+
+
+@dataclass(frozen=True, eq=False)
+class _Blocks:
+    """An image's pixels grouped by the 2 × 2 grid seeds nearest to them (cached per size by :func:`_blocks`).
+
+    For ``cells = (gy, gx)`` grid cells of side ``step`` = S, block ``(r, c)`` covers image rows
+    ``r·S − o … (r + 1)·S − o − 1`` and the same columns, ``o = S // 2``: the pixels nearer the seeds (cell centres)
+    of cells ``r − 1, r`` × ``c − 1, c`` than any other's. The image is padded to ``(gy + 1) x (gx + 1)`` whole
+    blocks; a padding pixel has every value 0, so it adds nothing to any sum. Arrays are read-only:
+
+    * ``xy1`` (B, 3, S·S), float32: x, y and 1 of each block pixel (0 for padding);
+    * ``centres`` (B, 4), int: the candidate cells of each block in ``_CANDIDATES`` order, ``K`` = gy · gx (a row of
+      sums that stays empty) where the cell would be outside the grid;
+    * ``scatter`` (B · 7 · 4,): flat index ``cell · 7 + value`` of each entry of the per-block sums (B, 7, 4);
+    * ``own`` (B, 4, S·S), float32: 1 at the candidate that is the pixel's own cell, the seeding grid.
+    """
+
+    cells: tuple[int, int]
+    step: int
+    xy1: NDArray[np.float32]
+    centres: NDArray[np.intp]
+    scatter: NDArray[np.intp]
+    own: NDArray[np.float32]
+
+
+def _to_blocks(
+    image: NDArray[np.float32], cells: tuple[int, int], step: int, out: NDArray[np.float32] | None = None
+) -> NDArray[np.float32]:
+    """``(h, w, c)`` float32 image -> ``(B, c, S·S)`` block layout of :class:`_Blocks` (into ``out``), padding 0."""
+    (gy, gx), s = cells, step
+    o = s // 2
+    c = 1 if image.ndim == 2 else image.shape[2]
+    out = np.empty(((gy + 1) * (gx + 1), c, s * s), np.float32) if out is None else out
+    padded = cv2.copyMakeBorder(image, o, s - o, o, s - o, cv2.BORDER_CONSTANT, value=0)
+    np.copyto(out.reshape(gy + 1, gx + 1, c, s, s), padded.reshape(gy + 1, s, gx + 1, s, c).transpose(0, 2, 4, 1, 3))
+    return out
+
+
+def _from_blocks(values: NDArray[np.intp], cells: tuple[int, int], step: int) -> NDArray[np.intp]:
+    """``(B, S·S)`` block layout -> ``(h, w)`` image, the padding dropped (the inverse of :func:`_to_blocks`)."""
+    (gy, gx), s = cells, step
+    o = s // 2
+    padded = values.reshape(gy + 1, gx + 1, s, s).transpose(0, 2, 1, 3).reshape((gy + 1) * s, (gx + 1) * s)
+    return padded[o : o + gy * s, o : o + gx * s]
 
 
 @lru_cache(maxsize=16)
-def _grid(
-    h: int, w: int, step: int
-) -> tuple[NDArray[np.intp], NDArray[np.float32], NDArray[np.intp], NDArray[np.bool_]]:
-    """Cached per image size: the grid cells and their 3 × 3 neighbourhoods (read-only arrays).
-
-    Returns ``index`` (K, S·S): flat pixel index of each cell's pixels, cells in raster order; ``template``
-    (K, 7, S·S): the k-means value stack with its x, y and 1 rows filled; ``neighbours`` (K, 9): the cells
-    around each cell (a missing one repeats the cell itself); ``valid`` (K, 9): which neighbours exist.
-    """
-    gy, gx = h // step, w // step
-    index = np.arange(h * w).reshape(gy, step, gx, step).swapaxes(1, 2).reshape(gy * gx, step * step)
-    template = np.zeros((gy * gx, 7, step * step), np.float32)
-    template[:, _Y], template[:, _X] = np.divmod(index, w)
-    template[:, _COUNT] = 1.0
-    cy, cx = np.divmod(np.arange(gy * gx), gx)
-    neighbours = np.empty((gy * gx, 9), np.intp)
-    valid = np.empty((gy * gx, 9), bool)
-    for j, (dy, dx) in enumerate((dy, dx) for dy in (-1, 0, 1) for dx in (-1, 0, 1)):
-        ny, nx = cy + dy, cx + dx
-        valid[:, j] = (ny >= 0) & (ny < gy) & (nx >= 0) & (nx < gx)
-        neighbours[:, j] = np.where(valid[:, j], ny * gx + nx, cy * gx + cx)
-    for array in (index, template, neighbours, valid):
+def _blocks(h: int, w: int, step: int) -> _Blocks:
+    """The :class:`_Blocks` of an ``h x w`` image (sides multiples of ``step``)."""
+    cells = gy, gx = h // step, w // step
+    ys, xs = np.mgrid[:h, :w].astype(np.float32)
+    xy1 = _to_blocks(cv2.merge([xs, ys, np.ones((h, w), np.float32)]), cells, step)
+    inside = xy1[:, _COUNT] > 0
+    cell_y, cell_x = xy1[:, _Y] // step, xy1[:, _X] // step
+    r, c = np.divmod(np.arange((gy + 1) * (gx + 1)), gx + 1)
+    centres = np.empty((r.size, 4), np.intp)
+    own = np.empty((r.size, 4, step * step), np.float32)
+    for j, (dr, dc) in enumerate(_CANDIDATES):
+        ny, nx = r + dr, c + dc
+        centres[:, j] = np.where((ny >= 0) & (ny < gy) & (nx >= 0) & (nx < gx), ny * gx + nx, gy * gx)
+        own[:, j] = inside & (cell_y == ny[:, None]) & (cell_x == nx[:, None])
+    scatter = (centres[:, None, :] * _N_VALUES + np.arange(_N_VALUES)[None, :, None]).ravel()
+    for array in (xy1, centres, scatter, own):
         array.setflags(write=False)
-    return index, template, neighbours, valid
+    return _Blocks(cells, step, xy1, centres, scatter, own)
+
+
+def _sums(values: NDArray[np.float32], member: NDArray[np.float32], blocks: _Blocks) -> NDArray[np.float64]:
+    """Per-superpixel sums ``(K + 1, 7)`` of the values of their member pixels (the last row stays empty)."""
+    per_block = np.matmul(values, member.transpose(0, 2, 1))  # (B, 7, 4)
+    rows = blocks.cells[0] * blocks.cells[1] + 1
+    return np.bincount(blocks.scatter, weights=per_block.ravel(), minlength=rows * _N_VALUES).reshape(rows, _N_VALUES)
 
 
 def _local_kmeans(
@@ -240,72 +387,49 @@ def _local_kmeans(
     n_iter: int,
     want_labels: bool = False,
 ) -> tuple[NDArray[np.float64], NDArray[np.intp] | None]:
-    """SLIC's local k-means, vectorized over grid cells (module docstring).
+    """SLIC's local k-means, vectorized over pixel blocks (module docstring, :class:`_Blocks`).
 
-    Distances ``|Δcolour|² + (compactness / step)² |Δxy|²`` from each pixel to the 9 centres seeded around its
-    cell are one batched matrix product; memberships and per-superpixel sums are another. Arrays are kept
-    channel-planar, (cells, values, pixels), because numpy is slow on small trailing axes.
+    Distances ``|Δcolour|² + (compactness / step)² |Δxy|²`` from each pixel to the 4 seeds around it are one
+    batched matrix product; memberships and per-superpixel sums are another. Arrays are kept channel-planar,
+    (blocks, values, pixels), because numpy is slow on small trailing axes.
 
     Returns
     -------
     sums : (K, 7) ndarray, float64
-        Per superpixel: sums of l, α, β, x, y (processing pixels), the pixel count and the sum of saliency.
-        A pixel exactly equidistant from two centres counts in both.
-    labels : (K, S·S) ndarray or None
-        With ``want_labels``, each pixel's superpixel, pixels in ``_grid`` order (ties to the first centre).
+        Per superpixel: sums of x, y (processing pixels), the pixel count, l, α, β and saliency (columns ``_X`` …
+        ``_SALIENCY``). A pixel exactly equidistant from two centres counts in both.
+    labels : (h, w) ndarray or None
+        With ``want_labels``, each pixel's superpixel (ties to the first candidate).
     """
     h, w = lab.shape[:2]
     if step < 1 or h % step or w % step:
         raise ValueError(f"image sides {w}x{h} must be positive multiples of step={step}")
     if not compactness > 0 or n_iter < 0:
         raise ValueError(f"need compactness > 0 and n_iter >= 0, got {compactness!r}, {n_iter!r}")
-    index, template, neighbours, valid = _grid(h, w, step)
-    n_cells, n_pixels = index.shape
-    values = template.copy()  # (K, 7, S·S)
-    pixels = lab.reshape(-1, 3)
-    for k in range(3):
-        values[:, k] = pixels[:, k][index]
-    values[:, _SALIENCY] = saliency.ravel()[index]
-    sums = np.matmul(values, np.ones((n_pixels, 1), np.float32))[:, :, 0].astype(np.float64)
-    labels = np.repeat(np.arange(n_cells)[:, None], n_pixels, axis=1) if want_labels else None
+    blocks = _blocks(h, w, step)
+    n_blocks, n_pixels = blocks.own.shape[0], step * step
+    values = np.empty((n_blocks, _N_VALUES, n_pixels), np.float32)
+    values[:, : _COUNT + 1] = blocks.xy1
+    _to_blocks(cv2.merge([lab, saliency]), blocks.cells, step, out=values[:, _LAB.start :])
+    member = blocks.own
+    sums = _sums(values, member, blocks)
     ratio2 = (compactness / step) ** 2
-    feature_weight = np.array([1.0, 1.0, 1.0, ratio2, ratio2], np.float32)
-    neighbour_list = neighbours.ravel()
-    # Work arrays reused across iterations: each fresh ~0.5 MB temporary would be an mmap that page-faults in.
-    distance = np.empty((n_cells, 9, n_pixels), np.float32)
-    is_nearest = np.empty((n_cells, 9, n_pixels), bool)
+    weight = np.array([ratio2, ratio2, 0.0, 1.0, 1.0, 1.0], np.float32)  # of the rows x, y, 1, l, α, β
+    distance = np.empty((n_blocks, 4, n_pixels), np.float32)
+    nearest = np.empty_like(distance)
     for _ in range(n_iter):
-        used = sums[:, _COUNT] > 0
-        centres = np.zeros((n_cells, 5), np.float32)
-        centres[used] = sums[used, :5] / sums[used, _COUNT, None]
-        near = centres[neighbours]  # (K, 9, 5)
+        count = sums[:, _COUNT]
+        centres = (sums[:, : _LAB.stop] / np.maximum(count, 1.0)[:, None]).astype(np.float32)
         # Weighted squared distance minus the pixel's own |p|² (it does not change the nearest centre), as one
-        # product with the rows (l, α, β, x, y, 1): (−2 w c, Σ w c²) · (p, 1). Missing or empty centres get a huge
+        # product with the rows (x, y, 1, l, α, β): (−2 w c, Σ w c²) · (p, 1). Missing or empty centres get a huge
         # finite offset: an inf would meet the zero padding of the BLAS kernels and make NaNs.
-        coefficients = np.concatenate(
-            [
-                near * (-2.0 * feature_weight),
-                np.where(valid & used[neighbours], (near * near) @ feature_weight, _FAR)[:, :, None],
-            ],
-            axis=2,
-            dtype=np.float32,
-        )
-        np.matmul(coefficients, values[:, : _COUNT + 1], out=distance)  # (K, 9, S·S)
-        nearest = distance.min(axis=1)
-        np.equal(distance, nearest[:, None, :], out=is_nearest)
-        if want_labels:
-            choice = np.zeros((n_cells, n_pixels), np.intp)
-            for j in range(8, -1, -1):  # descending, so ties go to the first centre
-                choice[is_nearest[:, j]] = j
-            labels = neighbours[np.arange(n_cells)[:, None], choice]
-        member = distance  # the distances are spent: reuse their memory for the 0/1 memberships
-        np.copyto(member, is_nearest)
-        per_neighbour = np.matmul(values, member.transpose(0, 2, 1))  # (K, 7, 9)
-        sums = np.stack(
-            [
-                np.bincount(neighbour_list, weights=per_neighbour[:, v, :].ravel(), minlength=n_cells)
-                for v in range(per_neighbour.shape[1])
-            ],
-            axis=1,
-        )
-    return sums, labels
+        coefficients = centres * (-2.0 * weight)
+        coefficients[:, _COUNT] = np.where(count > 0, (centres * centres) @ weight, _FAR)
+        np.matmul(coefficients[blocks.centres], values[:, : _LAB.stop], out=distance)  # (B, 4, S·S)
+        member = np.equal(distance, distance.min(axis=1)[:, None, :], out=nearest)
+        sums = _sums(values, member, blocks)
+    labels = None
+    if want_labels:
+        choice = (distance if n_iter else -blocks.own).argmin(axis=1)
+        labels = _from_blocks(np.take_along_axis(blocks.centres, choice, axis=1), blocks.cells, step)
+    return sums[:-1], labels

@@ -24,12 +24,13 @@ pgv's extension of the paper: sub-pixel positions
 -------------------------------------------------
 Superpixel centroids jitter by a fair fraction of a superpixel as the segmentation changes from frame to frame,
 which would swamp the perceptibility of the FOAs' motion. So when the caller passes ``gray`` — the **full-frame**
-grayscale image, same pixel grid as the candidates, halved internally until its longer side is at most
-``lk_max_side`` — each FOA's new position is predicted by pyramidal Lucas–Kanade (``cv2.calcOpticalFlowPyrLK``,
-Bouguet 2001) from the previous frame, which the tracker keeps, and checked by tracking it back (forward–backward
-error at most ``lk_fb_max_px``; Kalal, Mikolajczyk & Matas 2010). The predicted position enters the position term
-of the matching cost; the identity stays descriptor-based, as in the paper; a matched FOA *reports* the LK
-position, so it follows the physical point instead of the centroid. If LK fails for a matched FOA, it moves to its
+grayscale image, same pixel grid as the candidates, halved (:meth:`FoaTracker.lk_image`) until its longer side is
+at most ``lk_max_side``, or that halved image, made beforehand (possibly in another thread) — each FOA's new
+position is predicted by pyramidal Lucas–Kanade (``cv2.calcOpticalFlowPyrLK``, Bouguet 2001) from the previous
+frame, which the tracker keeps, and checked by tracking it back (forward–backward error at most ``lk_fb_max_px``;
+Kalal, Mikolajczyk & Matas 2010). The predicted position enters the position term of the matching cost; the
+identity stays descriptor-based, as in the paper; a matched FOA *reports* the LK position, so it follows the
+physical point instead of the centroid. If LK fails for a matched FOA, it moves to its
 candidate's centroid (``lk_fallback_to_candidate``) or is lost. A matched FOA's colour descriptor follows its
 candidate's with rate ``colour_smoothing``. Without ``gray``, positions are the matched centroids (the paper's
 method). Everything is deterministic.
@@ -49,7 +50,7 @@ from scipy.spatial.distance import cdist
 from perceptibility.params import TrackingParams
 from perceptibility.superpixels import Candidates
 
-__all__ = ["FoaSet", "FoaTracker"]
+__all__ = ["FoaSet", "FoaTracker", "LkImage"]
 
 # Cost given to gated pairs so the assignment first maximizes the number of valid matches.
 _NO_MATCH = 1e9
@@ -141,6 +142,22 @@ def _foa_set(
     )
 
 
+@dataclass(frozen=True, eq=False)
+class LkImage:
+    """A grayscale frame at the resolution Lucas–Kanade runs at (:meth:`FoaTracker.lk_image`).
+
+    Attributes
+    ----------
+    image : (h, w) ndarray, uint8
+        The full-frame grayscale image averaged over ``scale × scale`` blocks.
+    scale : int
+        Power of two; full-frame pixel ``x`` is at ``(x + 0.5) / scale − 0.5`` in ``image``.
+    """
+
+    image: NDArray[np.uint8]
+    scale: int
+
+
 class FoaTracker:
     """N FOAs tracked over a video by colour + position matching with LK refinement (module docstring).
 
@@ -163,8 +180,7 @@ class FoaTracker:
         self.params = TrackingParams() if params is None else params
         self._foas = FoaSet.empty()
         self._next_id = 0
-        self._lk_image: NDArray[np.uint8] | None = None
-        self._lk_scale = 1
+        self._lk_image: LkImage | None = None
         self._candidates: Candidates | None = None
         self._used = np.empty(0, np.intp)
 
@@ -173,15 +189,16 @@ class FoaTracker:
         """The current FOAs (after the last :meth:`update` or :meth:`replace`)."""
         return self._foas
 
-    def update(self, candidates: Candidates, gray: NDArray[np.uint8] | None = None) -> FoaSet:
+    def update(self, candidates: Candidates, gray: NDArray[np.uint8] | LkImage | None = None) -> FoaSet:
         """Match the FOAs to this frame's candidates (module docstring, step 1).
 
         Parameters
         ----------
         candidates : Candidates
             This frame's candidates (:func:`perceptibility.superpixels.find_candidates`).
-        gray : (H, W) ndarray, uint8, optional
-            This frame's full-frame grayscale image; enables the Lucas–Kanade refinement.
+        gray : (H, W) ndarray, uint8, or LkImage, optional
+            This frame's full-frame grayscale image, or :meth:`lk_image` of it; enables the Lucas–Kanade
+            refinement.
 
         Returns
         -------
@@ -195,12 +212,16 @@ class FoaTracker:
             If ``gray`` is not a 2-D uint8 image.
         """
         p = self.params
-        lk_image = None if gray is None else self._to_lk_image(gray)
+        lk_image = gray if gray is None or isinstance(gray, LkImage) else self.lk_image(gray)
         previous = self._foas
-        lk_active = lk_image is not None and self._lk_image is not None and self._lk_image.shape == lk_image.shape
+        lk_active = (
+            lk_image is not None
+            and self._lk_image is not None
+            and (self._lk_image.image.shape, self._lk_image.scale) == (lk_image.image.shape, lk_image.scale)
+        )
         predicted, tracked = previous.xy, np.zeros(len(previous), bool)
         if lk_active:
-            predicted, tracked = self._track(self._lk_image, lk_image, previous.xy)
+            predicted, tracked = self._track(self._lk_image, lk_image, previous.xy)  # type: ignore[arg-type]
         self._lk_image = lk_image
 
         rows, cols = self._match(previous, predicted, candidates)
@@ -270,8 +291,17 @@ class FoaTracker:
         self._foas = kept
         return kept
 
-    def _to_lk_image(self, gray: NDArray[np.uint8]) -> NDArray[np.uint8]:
-        """The grayscale frame halved (2 × 2 means) until its longer side is at most ``lk_max_side``."""
+    def lk_image(self, gray: NDArray[np.uint8]) -> LkImage:
+        """The full-frame grayscale ``gray`` halved (2 × 2 means) until its longer side is at most ``lk_max_side``.
+
+        Depends only on ``gray`` and the parameters, never on the tracker's state: another thread may make the
+        images of the coming frames while :meth:`update` works on this one.
+
+        Raises
+        ------
+        ValueError
+            If ``gray`` is not a non-empty 2-D uint8 image.
+        """
         if gray.ndim != 2 or gray.dtype != np.uint8 or gray.size == 0:
             raise ValueError(f"gray must be a non-empty (H, W) uint8 image, got {gray.shape} {gray.dtype}")
         scale = 1
@@ -280,27 +310,26 @@ class FoaTracker:
             h, w = image.shape[0] // 2, image.shape[1] // 2
             image = cv2.resize(image[: 2 * h, : 2 * w], (w, h), interpolation=cv2.INTER_AREA)
             scale *= 2
-        self._lk_scale = scale
-        return image.copy() if image is gray else image
+        return LkImage(image.copy() if image is gray else image, scale)
 
     def _track(
-        self, previous: NDArray[np.uint8], current: NDArray[np.uint8], xy: NDArray[np.float64]
+        self, previous: LkImage, current: LkImage, xy: NDArray[np.float64]
     ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
         """Forward–backward pyramidal LK of full-frame points; returns new positions and which are reliable."""
         p = self.params
         if xy.shape[0] == 0:
             return xy, np.zeros(0, bool)
-        s = self._lk_scale
+        s = current.scale
         points = (xy + 0.5) / s - 0.5  # pixel centres of the halved image (2 × 2 means)
         # LK only reads around the points: crop both frames to the points' box plus the search range.
-        h, w = current.shape
+        h, w = current.image.shape
         margin = p.lk_window * 2**p.lk_levels
         x0, y0 = np.maximum(np.floor(points.min(axis=0)).astype(int) - margin, 0)
         x1, y1 = np.minimum(np.ceil(points.max(axis=0)).astype(int) + margin + 1, (w, h))
         offset = np.array([x0, y0], np.float32)
         start = (points - offset).astype(np.float32).reshape(-1, 1, 2)
         window = (p.lk_window, p.lk_window)
-        before, after = previous[y0:y1, x0:x1], current[y0:y1, x0:x1]
+        before, after = previous.image[y0:y1, x0:x1], current.image[y0:y1, x0:x1]
         forward, ok_f, _ = cv2.calcOpticalFlowPyrLK(before, after, start, None, winSize=window, maxLevel=p.lk_levels)
         back, ok_b, _ = cv2.calcOpticalFlowPyrLK(after, before, forward, None, winSize=window, maxLevel=p.lk_levels)
         fb_error = np.linalg.norm((back - start).reshape(-1, 2), axis=1) * s

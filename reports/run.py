@@ -78,18 +78,19 @@ def _claim_run_dir(run_dir: Path, force: bool) -> None:
     """Create ``run_dir``, refusing an existing run unless ``force`` (then its old outputs are removed)."""
     if run_dir.exists() and not run_dir.is_dir():
         raise InputError(f"output {run_dir} exists and is not a folder")
-    if (run_dir / MANIFEST_NAME).exists():
-        if not force:
-            status = "unreadable"
-            with contextlib.suppress(PgvError):
-                status = read_manifest(run_dir)["status"]
-            raise InputError(f"{run_dir} already holds a run (status {status}); use --force to redo it")
-        for old in (*run_dir.glob("segment_*"), run_dir / "figures"):
-            if old.is_dir():
-                shutil.rmtree(old)
-        for old in (run_dir / "overlay.mp4", run_dir / MANIFEST_NAME):
-            old.unlink(missing_ok=True)
+    manifest = run_dir / MANIFEST_NAME
+    if manifest.exists() and not force:
+        status = "unreadable"
+        with contextlib.suppress(PgvError):
+            status = read_manifest(run_dir)["status"]
+        raise InputError(f"{run_dir} already holds a run (status {status}); use --force to redo it")
     try:
+        if manifest.exists():  # the manifest goes first: a clean-up cut short never leaves a "complete" run behind
+            manifest.unlink()
+            for old in (*run_dir.glob("segment_*"), run_dir / "figures"):
+                if old.is_dir():
+                    shutil.rmtree(old)
+            (run_dir / "overlay.mp4").unlink(missing_ok=True)
         run_dir.mkdir(parents=True, exist_ok=True)
         probe = run_dir / ".pgv-write-test"
         probe.write_bytes(b"")
@@ -177,8 +178,12 @@ class _RunRecord:
         )
         if error is not None:
             self.manifest["error"] = error
-        with contextlib.suppress(OSError):
+        try:
             write_manifest(self.run_dir, self.manifest)
+        except OSError as exc:
+            # A failure is reported anyway, and the manifest left "running" does not claim the run complete.
+            if status == STATUS_COMPLETE:
+                raise InputError(f"cannot write {self.run_dir / MANIFEST_NAME}: {exc.strerror or exc}") from None
         return seconds
 
 
@@ -267,6 +272,9 @@ def analyze_video(
     except PgvError as exc:
         record.finish(STATUS_FAILED, error=str(exc))
         raise
+    except OSError as exc:  # the only files written here are the run folder's (a full disk, a lost mount)
+        record.finish(STATUS_FAILED, error=str(exc))
+        raise InputError(f"cannot write to output folder {run_dir}: {exc.strerror or exc}") from None
     except Exception as exc:
         record.finish(STATUS_FAILED, error=repr(exc))
         raise

@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import IO
 
 __all__ = [
+    "BATCH_SUMMARY",
     "FOAS",
     "OVERALL",
     "REMOVED",
@@ -173,6 +174,7 @@ class SegmentTables:
         self.directory.mkdir(parents=True, exist_ok=True)
         self._files: dict[str, IO[str]] = {}
         self._writers: dict[str, object] = {}
+        self._committed: list[str] = []
         self.rows: dict[str, int] = {}
         for schema in SCHEMAS:
             tmp = self.directory / f".{schema.file_name}.tmp"
@@ -193,17 +195,40 @@ class SegmentTables:
 
     def commit(self) -> None:
         """Flush, fsync and rename every table onto its final name."""
-        for name, fh in self._files.items():
+        for name, fh in list(self._files.items()):
             fh.flush()
             os.fsync(fh.fileno())
             fh.close()
             os.replace(self.directory / f".{name}.tmp", self.directory / name)
-        self._files.clear()
+            del self._files[name]
+            self._committed.append(name)
 
     def abort(self) -> None:
-        """Close and delete the temporary files (nothing appears under a final name)."""
+        """Delete the temporary files, and the tables already committed: nothing is left under a final name.
+
+        For a run that fails or is interrupted after some of its tables were renamed into place.
+        """
         for name, fh in self._files.items():
-            fh.close()
+            with contextlib.suppress(OSError):  # closing flushes, which fails again on a full disk
+                fh.close()
             with contextlib.suppress(FileNotFoundError):
                 (self.directory / f".{name}.tmp").unlink()
+        for name in self._committed:
+            with contextlib.suppress(FileNotFoundError):
+                (self.directory / name).unlink()
         self._files.clear()
+        self._committed.clear()
+
+
+BATCH_SUMMARY = Schema(
+    "batch_summary.csv",
+    "one row per video of a pgv batch, in the order the videos were found (written to the batch's output folder)",
+    (
+        Column("video", "-", "path of the video relative to its archive (or its list file's folder)", "s"),
+        Column("status", "-", "complete, skipped (already complete), failed or interrupted", "s"),
+        Column("frames", "-", "frames analyzed (for a skipped video, by the run that completed it)", "d"),
+        Column("seconds", "s", "wall time spent on the video in this batch (0 when skipped)", ".3f"),
+        Column("error", "-", "why the video failed or was not finished; empty otherwise", "s"),
+        Column("run_dir", "-", "the video's run folder, relative to the batch's output folder", "s"),
+    ),
+)

@@ -15,7 +15,9 @@ Format (``"format": "pgv-truth"``, ``"format_version": 1``; UTF-8 JSON, one fram
     ``target_polygon_m``: the target region's outline in reef-plane coordinates (metres, X right, Y down, origin at
     the target centre); ``conventions``: the frames and angles, in words.
 ``parameters``
-    Every simulation parameter (:class:`perceptibility.synthetic.SimulationParams`), nested.
+    Every simulation parameter (:class:`perceptibility.synthetic.SimulationParams`), nested; a closed-loop dive
+    (``pgv simulate --closed-loop``) adds ``closed_loop``: the vehicle's yaw response and the parameters of the
+    pipeline that steered it. Its frames are the flown poses.
 ``frames``
     One object per frame: ``frame`` (0-based), ``time_s`` (``frame / fps``), ``position_m`` ``[X, Y, Z]`` (camera
     centre; the reef is the plane Z = 0, the camera is at Z < 0), ``yaw_deg``, ``pitch_deg``, ``roll_deg``, ``H``
@@ -32,7 +34,7 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -41,7 +43,13 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from perceptibility.camera import Camera
-from perceptibility.synthetic import DiveSimulator, FrameTruth, backproject_pixels, project_plane_points
+from perceptibility.synthetic import (
+    DiveSimulator,
+    FrameTruth,
+    SimulatedFrame,
+    backproject_pixels,
+    project_plane_points,
+)
 from pgv import __version__
 from pgv.errors import InputError
 from reports.atomic import write_text_atomic
@@ -254,7 +262,12 @@ def read_truth(path: str | os.PathLike[str]) -> DiveTruth:
 
 
 def record_dive(
-    simulator: DiveSimulator, video: str | os.PathLike[str], *, progress: Callable[[int], None] | None = None
+    simulator: DiveSimulator,
+    video: str | os.PathLike[str],
+    *,
+    frames: Iterable[SimulatedFrame] | None = None,
+    parameters: dict[str, Any] | None = None,
+    progress: Callable[[int], None] | None = None,
 ) -> DiveTruth:
     """Render a simulated dive into ``video`` (mp4) and its truth into :func:`truth_path_for` ``(video)``.
 
@@ -265,6 +278,12 @@ def record_dive(
     simulator : DiveSimulator
     video : str or os.PathLike
         Output video path (its folder is created if needed).
+    frames : iterable of SimulatedFrame, optional
+        The frames to record, in order, each with the truth of the pose it was rendered from; default
+        ``simulator.frames()``, the open-loop dive. A closed-loop flight
+        (:func:`perceptibility.synthetic.closed_loop.fly_closed_loop`) passes its frames here.
+    parameters : dict, optional
+        Stored as the truth's ``parameters``; default ``simulator.params.to_dict()``.
     progress : callable, optional
         Called with the number of frames done after each frame.
 
@@ -279,21 +298,21 @@ def record_dive(
     except OSError as exc:
         raise InputError(f"cannot create the folder of {video}: {exc.strerror or exc}") from exc
     params, cam = simulator.params, simulator.camera
-    frames: list[FrameTruth] = []
+    truths: list[FrameTruth] = []
     with VideoWriter(video, params.fps, cam.width, cam.height) as writer:
-        for done, rendered in enumerate(simulator.frames(), start=1):
+        for done, rendered in enumerate(simulator.frames() if frames is None else frames, start=1):
             writer.write(rendered.image)
-            frames.append(rendered.truth)
+            truths.append(rendered.truth)
             if progress is not None:
                 progress(done)
     truth = DiveTruth.from_frames(
-        frames,
+        truths,
         camera=cam,
         fps=params.fps,
         seed=params.seed,
         video=video.name,
         target_polygon_m=simulator.scene.target_polygon_m,
-        parameters=params.to_dict(),
+        parameters=params.to_dict() if parameters is None else parameters,
     )
     write_truth(truth_path_for(video), truth)
     return truth

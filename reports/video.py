@@ -3,7 +3,9 @@
 :class:`VideoSource` is how pgv reads any video: it opens and checks the file once (so a missing, unreadable or
 empty file fails early, as an :class:`pgv.errors.InputError` with one clear sentence), reports the container's
 metadata, and yields decoded frames with their timestamps, optionally over a frame range and with a stride.
-The core never touches ``cv2.VideoCapture``.
+The core never touches ``cv2.VideoCapture``. FFmpeg's and OpenCV's own log lines about damaged files are
+silenced (unless ``OPENCV_FFMPEG_LOGLEVEL`` or ``OPENCV_LOG_LEVEL`` is set): pgv reports those problems itself,
+as one error line or as counts and warnings in the run manifest.
 
 :class:`VideoWriter` writes BGR frames to an ``.mp4`` (MPEG-4 Part 2, fourcc ``mp4v``: the encoder this
 OpenCV build has) under a temporary name and renames it onto the final name only when the block completes.
@@ -13,6 +15,7 @@ from __future__ import annotations
 
 import math
 import os
+import struct
 import time
 from collections.abc import Iterator
 from contextlib import ExitStack
@@ -34,6 +37,11 @@ FOURCC = "mp4v"
 #: Consecutive failed reads after which a stream counts as ended (a few corrupt frames are skipped and counted).
 MAX_CONSECUTIVE_FAILURES = 8
 
+# OpenCV reads FFmpeg's level when it first loads it, so this must run before any capture opens; -8 is AV_LOG_QUIET.
+os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
+if "OPENCV_LOG_LEVEL" not in os.environ:
+    cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_SILENT)
+
 
 class VideoFrame(NamedTuple):
     """One decoded frame: ``index`` (0-based, counting decoded frames), ``time_s`` and the BGR ``image``."""
@@ -43,11 +51,37 @@ class VideoFrame(NamedTuple):
     image: NDArray[np.uint8]
 
 
+def _missing_bytes(path: Path) -> int:
+    """Bytes missing from the end of an MP4/MOV file whose last box is longer than the file (0 if none, or not MP4).
+
+    An ISO-BMFF file is a sequence of boxes, each starting with its size; a recording cut off by a full card or a
+    dead battery ends inside a box. Only the box headers are read.
+    """
+    size = path.stat().st_size
+    pos = 0
+    with open(path, "rb") as fh:
+        while pos + 8 <= size:
+            fh.seek(pos)
+            head = fh.read(16)
+            box_size, kind = struct.unpack(">I4s", head[:8])
+            if box_size == 1 and len(head) == 16:
+                (box_size,) = struct.unpack(">Q", head[8:])
+            if (pos == 0 and kind != b"ftyp") or box_size < 8:  # not ISO-BMFF, or a box running to the end
+                return 0
+            pos += box_size
+    return max(0, pos - size)
+
+
 def _open_capture(path: Path) -> cv2.VideoCapture:
     cap = cv2.VideoCapture(str(path), cv2.CAP_FFMPEG)
     if not cap.isOpened():
         cap.release()
-        raise InputError(f"cannot read video {path}: OpenCV could not open it (not a video, or an unknown codec)")
+        missing = _missing_bytes(path)
+        if missing:
+            raise InputError(f"cannot read video {path}: the file is truncated (at least {missing} bytes missing)")
+        raise InputError(
+            f"cannot read video {path}: OpenCV could not open it (not a video, a damaged file, or an unknown codec)"
+        )
     return cap
 
 
@@ -69,7 +103,8 @@ class VideoSource:
     Raises
     ------
     InputError
-        If the file is missing, is a directory, cannot be opened or has no decodable frame.
+        If the file is missing, is a directory, cannot be read, is empty, cannot be opened as a video (a message
+        that says so when the file is truncated) or has no decodable frame.
     ValueError
         If ``start``, ``end`` or ``stride`` are out of range.
 
@@ -77,9 +112,10 @@ class VideoSource:
     -----
     Iteration opens a fresh decoder each time, so a source can be iterated more than once. ``time_s`` comes from
     the stream's timestamps (``CAP_PROP_POS_MSEC``); a stream without usable timestamps falls back to
-    ``index / fps``. A frame that fails to decode before the container's frame count is reached is skipped and
-    counted in :attr:`decode_failures` (after ``MAX_CONSECUTIVE_FAILURES`` failures in a row the stream counts as
-    ended, so a truncated file shows up as a few failures); indices count the frames read from the stream.
+    ``index / fps``. A read that fails before the container's frame count is reached is retried; failed reads
+    followed by a decoded frame were frames skipped, counted in :attr:`decode_failures`. After
+    ``MAX_CONSECUTIVE_FAILURES`` failures in a row the stream counts as ended: a truncated file shows up as fewer
+    frames decoded than the container reports, and in :meth:`warnings`. Indices count the frames read from the stream.
 
     Attributes
     ----------
@@ -90,9 +126,12 @@ class VideoSource:
     frame_count : int
         Frame count from the container (0 if unknown); it may be an estimate, iteration is the truth.
     decode_failures : int
-        Failed reads during the last iteration.
+        Frames skipped during the last iteration because they failed to decode (not the failed reads that end a
+        truncated stream).
     frames_decoded : int
         Frames decoded during the last iteration, including those skipped by ``start`` and ``stride``.
+    missing_bytes : int
+        Bytes missing from the end of a truncated MP4/MOV file (0 if it is whole, or not MP4/MOV).
     decode_s : float
         Time spent decoding during the last iteration, seconds.
     """
@@ -112,6 +151,10 @@ class VideoSource:
             raise InputError(f"video not found: {self.path}")
         if self.path.is_dir():
             raise InputError(f"{self.path} is a directory, not a video file")
+        if not os.access(self.path, os.R_OK):
+            raise InputError(f"cannot read video {self.path}: permission denied")
+        if self.path.stat().st_size == 0:
+            raise InputError(f"video {self.path} is an empty file")
         cap = _open_capture(self.path)
         try:
             ok, image = cap.read()
@@ -124,6 +167,7 @@ class VideoSource:
             self.frame_count = int(count) if math.isfinite(count) and count > 0 else 0
         finally:
             cap.release()
+        self.missing_bytes = _missing_bytes(self.path)
         self.decode_failures = 0
         self.frames_decoded = 0
         self.decode_s = 0.0
@@ -149,6 +193,9 @@ class VideoSource:
     def warnings(self) -> list[str]:
         """Problems seen during the last iteration, one sentence each (empty if none)."""
         out = []
+        if self.missing_bytes:
+            out.append(f"{self.path}: the file is truncated (at least {self.missing_bytes} bytes missing); "
+                       "frames near the end may be missing or damaged")
         if self.decode_failures:
             out.append(f"{self.path}: {self.decode_failures} frame(s) failed to decode and were skipped")
         if self._timestamp_fallbacks:
@@ -174,10 +221,10 @@ class VideoSource:
                 if not grabbed:
                     if self.frames_decoded < self.frame_count and failures < MAX_CONSECUTIVE_FAILURES:
                         failures += 1
-                        self.decode_failures += 1
                         continue
                     self._reached_end = True
                     return
+                self.decode_failures += failures
                 failures = 0
                 index = self.frames_decoded
                 self.frames_decoded += 1

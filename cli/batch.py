@@ -1,0 +1,190 @@
+"""``pgv batch ARCHIVE... --out DIR``: analyze a dive archive in parallel, resumably, one failure at a time (SPEC §11).
+
+Validates the options (command line > the ``[batch]`` table of ``--config`` > defaults), hands one plan
+(:func:`reports.batch.plan_batch`) to :func:`reports.batch.run_batch`, and reports: a progress line over the videos
+(and the frames of those being analyzed) on stderr, the summary table on stderr and in ``DIR/batch_summary.csv``,
+and with ``--json`` the summary on stdout. Exit 0 when every video is complete or skipped, 1 when one failed, 130 when
+interrupted (finished runs stay complete; the same command again resumes).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from cli import options as o
+from cli.config import load_config, resolve
+from cli.progress import Progress
+from cli.signals import terminate_as_interrupt
+from pgv.errors import Interrupted, UsageError
+from reports.batch import (
+    DEFAULT_PATTERNS,
+    SCHEDULER_LOCAL,
+    BatchPlan,
+    BatchResult,
+    plan_batch,
+    run_batch,
+    write_summary,
+)
+from reports.manifest import STATUS_FAILED, STATUS_INTERRUPTED
+from reports.run import RunResult
+
+__all__ = ["batch"]
+
+#: Options of ``pgv batch`` besides the analysis options (also accepted in a config file's ``[batch]`` table).
+BATCH_OPTIONS = frozenset({"jobs", "pattern", "scheduler", "plot"})
+#: Columns of the summary table on stderr (the CSV has these and ``run_dir``).
+_TABLE = ("video", "status", "frames", "seconds", "error")
+
+
+def _jobs(value: Any) -> int:
+    if value is None:
+        return os.cpu_count() or 1
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise UsageError(f"--jobs must be a positive integer, got {value!r}")
+    return value
+
+
+def _patterns(value: Any) -> tuple[str, ...]:
+    if value is None:
+        return DEFAULT_PATTERNS
+    items = [value] if isinstance(value, str) else value
+    if not isinstance(items, list) or not items or not all(isinstance(p, str) and p.strip() for p in items):
+        raise UsageError(f"--pattern must be a file-name pattern such as '*.mp4', got {value!r}")
+    return tuple(items)
+
+
+def _scheduler(value: Any) -> str | None:
+    if value is None or value == SCHEDULER_LOCAL or (isinstance(value, str) and "://" in value):
+        return value
+    raise UsageError(f"--scheduler must be 'local' or a Dask scheduler address such as tcp://HOST:8786, got {value!r}")
+
+
+class _Display:
+    """The progress line of a batch: videos done, and the frames done of each video being analyzed."""
+
+    def __init__(self, plan: BatchPlan, *, enabled: bool) -> None:
+        self.names = [Path(v.name).name for v in plan.videos]
+        self.progress = Progress("batch", len(plan.todo), "videos", enabled=enabled and bool(plan.todo))
+        self.running: dict[int, tuple[int, int]] = {}
+
+    def on_frames(self, index: int, done: int, total: int) -> None:
+        self.running[index] = (done, total)
+        self._draw(self.progress.done)
+
+    def on_result(self, index: int, result: RunResult) -> None:
+        self.running.pop(index, None)
+        self._draw(self.progress.done + 1)
+
+    def _draw(self, videos_done: int) -> None:
+        frames = ", ".join(f"{self.names[i]} {done}/{total}" for i, (done, total) in self.running.items())
+        self.progress.label = f"batch [{frames}]" if frames else "batch"
+        self.progress.update(videos_done)
+
+
+def _report(result: BatchResult, summary: Path) -> str:
+    """The summary table, aligned, and a line of totals."""
+    cells = [_TABLE] + [
+        (row["video"], row["status"], str(row["frames"]), f"{row['seconds']:.1f}", row["error"] or "")
+        for row in result.rows()
+    ]
+    widths = [max(len(row[k]) for row in cells) for k in range(len(_TABLE) - 1)]
+    align = ("<", "<", ">", ">")
+    lines = [
+        "  ".join([*(f"{c:{a}{w}}" for c, a, w in zip(row, align, widths, strict=False)), row[-1]]).rstrip()
+        for row in cells
+    ]
+    counts = ", ".join(f"{n} {status}" for status, n in result.counts.items() if n)
+    lines.append(f"{len(result.results)} videos in {result.seconds:.1f} s: {counts}; summary in {summary}")
+    return "\n".join(lines)
+
+
+def batch(
+    out: Annotated[
+        Path,
+        typer.Option("--out", "-o", help="Output folder: one run folder per video, mirroring the archive, and "
+                     "batch_summary.csv.", show_default=False),
+    ],
+    archives: Annotated[
+        list[Path] | None,
+        typer.Argument(metavar="ARCHIVE", help="Folder(s) searched recursively for videos.", show_default=False),
+    ] = None,
+    list_file: Annotated[
+        Path | None,
+        typer.Option("--list", metavar="FILE", help="Text file of videos, one path per line ('#' comments), relative "
+                     "to the file's folder."),
+    ] = None,
+    pattern: Annotated[
+        list[str] | None,
+        typer.Option("--pattern", metavar="GLOB", help="File-name pattern of the videos in an ARCHIVE, "
+                     f"case-insensitive; repeatable. [default: {' '.join(DEFAULT_PATTERNS)}]"),
+    ] = None,
+    jobs: Annotated[
+        int | None,
+        typer.Option("--jobs", "-j", metavar="N", help="Videos analyzed at once: worker processes, or the workers "
+                     "of --scheduler local; ignored with a scheduler address. [default: the number of CPUs]"),
+    ] = None,
+    scheduler: Annotated[
+        str | None,
+        typer.Option("--scheduler", metavar="tcp://HOST:PORT|local", help="Send the videos to a Dask scheduler "
+                     "(pgv[distributed]; its workers must see the archive and --out at the same paths), or 'local' "
+                     "to start a Dask cluster here."),
+    ] = None,
+    plot: Annotated[
+        bool | None, typer.Option("--plot/--no-plot", help="Draw the figures of each analyzed run (as pgv plot).")
+    ] = None,
+    config: o.Config = None,
+    foas: o.Foas = None,
+    rule: o.Rule = None,
+    task: o.Task = None,
+    depth: o.Depth = None,
+    hfov: o.Hfov = None,
+    focal: o.Focal = None,
+    segments: o.Segments = None,
+    scales: o.Scales = None,
+    growth: o.Growth = None,
+    stride: o.Stride = None,
+    start: o.Start = None,
+    end: o.End = None,
+    kp: o.Kp = None,
+    kd: o.Kd = None,
+    overlay: o.Overlay = None,
+    force: Annotated[bool, typer.Option("--force", help="Redo every video, complete runs too.")] = False,
+    as_json: o.Json = False,
+    quiet: o.Quiet = False,
+) -> int:
+    """Analyze a dive archive in parallel: a run folder per video, complete runs skipped, failures kept apart."""
+    known = o.ANALYSIS_OPTIONS | BATCH_OPTIONS
+    given = {name: value for name, value in locals().items() if name in known}  # parameters named as in a config
+    if not archives and list_file is None:
+        raise UsageError("give at least one ARCHIVE folder, or a list of videos with --list FILE")
+    options = resolve(given, load_config(config, "batch"), set(known), str(config))
+    params = o.build_params(options)
+    workers = _jobs(options.get("jobs"))
+    scheduler = _scheduler(options.get("scheduler"))
+    patterns = _patterns(options.get("pattern"))
+    with terminate_as_interrupt():
+        plan = plan_batch(archives or [], out, params, list_file=list_file, patterns=patterns, force=force,
+                          overlay=bool(options.get("overlay")), plot=bool(options.get("plot")))
+        if not quiet:
+            typer.echo(f"pgv batch: {len(plan.videos)} videos, {len(plan.skipped)} already complete, "
+                       f"{len(plan.todo)} to analyze -> {plan.out}", err=True)
+        display = _Display(plan, enabled=not quiet)
+        try:
+            result = run_batch(plan, jobs=workers, scheduler=scheduler, on_result=display.on_result,
+                               on_frames=display.on_frames)
+        finally:
+            display.progress.close()
+    summary = write_summary(result)
+    if not quiet:
+        typer.echo(_report(result, summary), err=True)
+    if as_json:
+        typer.echo(json.dumps({**result.to_dict(), "summary": str(summary)}, indent=2))
+    if result.interrupted:
+        raise Interrupted(f"batch interrupted with {result.counts[STATUS_INTERRUPTED]} of {len(result.results)} "
+                          "videos unfinished; run the same command again to resume")
+    return 1 if result.counts[STATUS_FAILED] else 0

@@ -1,0 +1,194 @@
+"""Closed-loop dives: the vehicle integrates the commanded yaw rate, a target to the right makes the servo turn
+right and shrinks the offset, the truth holds the flown poses, and ``pgv simulate --closed-loop`` records them."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from cli.app import app
+from perceptibility.evaluation import target_offsets
+from perceptibility.params import AnalysisParams, ServoParams
+from perceptibility.servo import YawServo, servo_error
+from perceptibility.synthetic import DiveSimulator, SimulationParams, TrajectoryParams
+from perceptibility.synthetic.closed_loop import (
+    VehicleParams,
+    YawVehicle,
+    centring_summary,
+    fly_closed_loop,
+    open_loop_truths,
+)
+from reports.truth import read_truth, truth_path_for
+from reports.video import VideoSource
+
+runner = CliRunner()
+SMALL = SimulationParams(seed=2, width=320, height=180, fps=10.0, trajectory=TrajectoryParams(duration_s=4.0))
+#: A vehicle that starts 10° left of the target, so the target is right of the image centre.
+HEADING_ERROR = VehicleParams(initial_yaw_deg=-10.0)
+#: Gains for f = 160 px: a loop time constant 1 / (f·kp) of 0.6 s, short enough for a 4 s dive.
+FAST = AnalysisParams(servo=ServoParams(yaw_kp=0.01, yaw_kd=0.0))
+
+
+def reference_step(vehicle, command, dt, steps=1000):
+    """Reference: classical Runge–Kutta on ``(yaw, rate)`` over one step; returns (turned degrees, rate)."""
+    limit = math.radians(vehicle.params.max_yaw_rate_deg_s)
+    c = min(max(command, -limit), limit)
+    tau = vehicle.params.yaw_time_constant_s
+    state, h = np.array([0.0, vehicle.rate_rad_s]), dt / steps
+
+    def derivative(s):
+        return np.array([s[1], (c - s[1]) / tau])
+
+    for _ in range(steps):
+        k1 = derivative(state)
+        k2 = derivative(state + h / 2 * k1)
+        k3 = derivative(state + h / 2 * k2)
+        k4 = derivative(state + h * k3)
+        state = state + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return math.degrees(state[0]), state[1]
+
+
+def test_vehicle_follows_the_command_with_its_lag_exactly():
+    vehicle = YawVehicle(VehicleParams(yaw_time_constant_s=0.3, max_yaw_rate_deg_s=45.0, initial_yaw_deg=2.0))
+    vehicle.rate_rad_s = -0.1
+    turned, rate = reference_step(vehicle, 0.4, 0.05)
+    vehicle.step(0.4, 0.05)
+    assert vehicle.yaw_deg == pytest.approx(2.0 + turned, abs=1e-9)
+    assert vehicle.rate_rad_s == pytest.approx(rate, abs=1e-9)
+    for _ in range(200):  # 10 s = 33 time constants
+        vehicle.step(0.4, 0.05)
+    assert vehicle.rate_rad_s == pytest.approx(0.4, rel=1e-9)
+
+
+def test_vehicle_without_lag_integrates_the_saturated_command():
+    vehicle = YawVehicle(VehicleParams(yaw_time_constant_s=0.0, max_yaw_rate_deg_s=10.0))
+    vehicle.step(math.radians(4.0), 0.5)
+    assert vehicle.yaw_deg == pytest.approx(2.0)
+    vehicle.step(-1.0, 0.5)  # -57 deg/s, clipped to -10
+    assert vehicle.yaw_deg == pytest.approx(-3.0)
+    assert vehicle.rate_rad_s == pytest.approx(-math.radians(10.0))
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [({"yaw_time_constant_s": -1.0}, "yaw_time_constant_s"), ({"max_yaw_rate_deg_s": 0.0}, "max_yaw_rate"),
+     ({"initial_yaw_deg": math.nan}, "initial_yaw_deg")],
+)
+def test_bad_vehicle_parameters_are_refused(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        VehicleParams(**kwargs)
+
+
+def test_bad_steps_are_refused():
+    vehicle = YawVehicle(VehicleParams())
+    with pytest.raises(ValueError, match="dt"):
+        vehicle.step(0.1, 0.0)
+    with pytest.raises(ValueError, match="command"):
+        vehicle.step(math.nan, 0.1)
+
+
+def test_a_target_to_the_right_makes_the_servo_turn_right_and_the_offset_shrink():
+    """The sign chain: target right -> positive error -> positive yaw rate -> positive yaw -> target moves left."""
+    simulator = DiveSimulator(SMALL)
+    cam = simulator.camera
+    vehicle = YawVehicle(HEADING_ERROR)
+    servo = YawServo(kp=0.01)
+    offsets = []
+    for k in range(30):
+        pose = simulator.trajectory.pose_at(k / SMALL.fps, yaw_offset_deg=vehicle.yaw_deg)
+        offset = target_offsets([simulator.truth(k, pose).target_polygon_px], cam)[0]
+        offsets.append(offset[0])
+        command = servo.step(servo_error(cam.to_pixels(offset), cam).px[0], 1.0 / SMALL.fps)
+        if k == 0:
+            assert offset[0] > 10.0 and command > 0.0
+        vehicle.step(command, 1.0 / SMALL.fps)
+    assert vehicle.yaw_deg > HEADING_ERROR.initial_yaw_deg
+    assert abs(offsets[-1]) < 0.2 * offsets[0]
+
+
+@pytest.fixture(scope="module")
+def flight():
+    simulator = DiveSimulator(SMALL)
+    return simulator, list(fly_closed_loop(simulator, FAST, HEADING_ERROR))
+
+
+def test_the_pipeline_steers_towards_the_target_and_beats_the_open_loop(flight):
+    simulator, frames = flight
+    assert len(frames) == SMALL.frame_count
+    assert frames[0].result.yaw_rate > 0.0  # the target starts to the right
+    assert frames[10].turned_yaw_deg > HEADING_ERROR.initial_yaw_deg + 3.0
+    closed = centring_summary([f.frame.truth.target_polygon_px for f in frames], simulator.camera)
+    held = open_loop_truths(simulator, yaw_offset_deg=HEADING_ERROR.initial_yaw_deg)
+    open_loop = centring_summary([t.target_polygon_px for t in held], simulator.camera)
+    assert closed.in_view == 1.0
+    assert closed.median_abs_dx_px < 0.5 * open_loop.median_abs_dx_px
+
+
+def test_the_truth_of_a_closed_loop_frame_is_the_truth_of_the_flown_pose(flight):
+    simulator, frames = flight
+    for k, f in enumerate(frames[::7]):
+        index = 7 * k
+        sway_only = simulator.trajectory.pose_at(index / SMALL.fps)
+        pose = f.frame.truth.pose
+        assert pose.yaw_deg == pytest.approx(sway_only.yaw_deg + f.turned_yaw_deg)
+        assert pose.position_m == sway_only.position_m
+        np.testing.assert_allclose(f.frame.truth.H, simulator.renderer.homography(pose))
+        np.testing.assert_array_equal(f.frame.image, simulator.renderer.render(pose, index / SMALL.fps))
+
+
+def test_open_loop_truths_are_those_of_the_open_loop_dive():
+    simulator = DiveSimulator(SMALL)
+    for expected, got in zip(simulator.frames(), open_loop_truths(simulator), strict=True):
+        np.testing.assert_array_equal(expected.truth.H, got.H)
+
+
+def square(cx, cy, half=5.0):
+    return np.array([[cx - half, cy - half], [cx + half, cy - half], [cx + half, cy + half], [cx - half, cy + half]])
+
+
+def test_centring_summary_counts_horizontal_and_euclidean_offsets():
+    cam = SMALL.camera  # 320 wide: 10% is 32 px; principal point (159.5, 89.5)
+    polygons = [square(159.5 + 10, 89.5), square(159.5 + 30, 89.5 + 20), square(159.5 - 40, 89.5), np.empty((0, 2))]
+    s = centring_summary(polygons, cam)
+    assert s.tolerance_px == pytest.approx(32.0)
+    assert (s.frames, s.in_view) == (4, 0.75)
+    assert s.within_horizontal == pytest.approx(0.5)  # 10 and 30 px; 40 px and out of view are not
+    assert s.within_distance == pytest.approx(0.25)  # hypot(30, 20) = 36 px
+    assert s.median_abs_dx_px == pytest.approx(30.0)
+    never = centring_summary([np.empty((0, 2))], cam)
+    assert never.within_horizontal == 0.0 and math.isnan(never.median_abs_dx_px)
+    with pytest.raises(ValueError, match="at least one frame"):
+        centring_summary([], cam)
+    with pytest.raises(ValueError, match="fraction"):
+        centring_summary(polygons, cam, fraction=0.0)
+
+
+CLI = ["simulate", "--seed", "2", "--duration", "1", "--fps", "10", "--size", "320x180", "--quiet"]
+
+
+def test_simulate_closed_loop_writes_the_flown_dive_and_compares_it_with_the_open_loop(tmp_path):
+    video = tmp_path / "dive.mp4"
+    result = runner.invoke(app, [*CLI, "--closed-loop", "--initial-yaw", "-10", "--kp", "0.01", "--json",
+                                 "--out", str(video)])
+    assert result.exit_code == 0, result.output
+    summary = json.loads(result.stdout)
+    assert summary["closed_loop"] is True and set(summary["centring"]) == {"closed_loop", "open_loop"}
+    truth = read_truth(truth_path_for(video))
+    assert len(list(VideoSource(video))) == len(truth) == 10
+    loop = truth.parameters["closed_loop"]
+    assert loop["vehicle"]["initial_yaw_deg"] == -10.0 and loop["analysis"]["servo"]["yaw_kp"] == 0.01
+    simulator = DiveSimulator(SimulationParams(seed=2, width=320, height=180, fps=10.0,
+                                               trajectory=TrajectoryParams(duration_s=1.0)))
+    sway = np.array([simulator.trajectory.pose_at(t).yaw_deg for t in truth.time_s])
+    turned = truth.yaw_deg - sway
+    assert turned[0] == pytest.approx(-10.0) and np.all(np.diff(turned) > 0)  # turning right, towards the target
+    expected = centring_summary(list(truth.target_polygon_px), truth.camera)
+    assert summary["centring"]["closed_loop"]["within_horizontal"] == expected.within_horizontal
+
+
+def test_closed_loop_options_need_closed_loop(tmp_path):
+    result = runner.invoke(app, [*CLI, "--kp", "0.01", "--out", str(tmp_path / "d.mp4")])
+    assert result.exit_code == 2 and "--closed-loop" in result.stderr
+    assert not list(tmp_path.iterdir())

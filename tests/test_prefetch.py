@@ -1,0 +1,105 @@
+"""Decoding ahead in a background thread (reports.prefetch): order, bounded lead, errors, early stop."""
+
+import threading
+
+import cv2
+import numpy as np
+import pytest
+
+from reports.prefetch import Prefetcher
+from reports.video import VideoSource
+
+
+class _Source:
+    """Yields 0..n-1, records how far ahead of the consumer it got and in which thread it was closed."""
+
+    def __init__(self, n, fail_at=None):
+        self.n, self.fail_at = n, fail_at
+        self.produced = 0
+        self.closed_in = None
+
+    def __iter__(self):
+        try:
+            for i in range(self.n):
+                if i == self.fail_at:
+                    raise OSError(f"frame {i} is corrupt")
+                self.produced = i + 1
+                yield i
+        finally:
+            self.closed_in = threading.current_thread().name
+
+
+def _alive_prefetchers():
+    return [t for t in threading.enumerate() if t.name == "pgv-prefetch"]
+
+
+def test_items_arrive_in_order_and_the_thread_ends():
+    source = _Source(50)
+    assert list(Prefetcher(source, depth=2)) == list(range(50))
+    assert source.closed_in == "pgv-prefetch"
+    assert not _alive_prefetchers()
+
+
+def test_the_source_runs_at_most_depth_items_ahead():
+    source = _Source(40)
+    lead = []
+    for i in Prefetcher(source, depth=3):
+        threading.Event().wait(0.002)  # a slow consumer: the producer fills the queue meanwhile
+        lead.append(source.produced - (i + 1))
+    # queued items plus the one the producer holds while waiting for room
+    assert max(lead) <= 3 + 1
+
+
+def test_an_error_of_the_source_reaches_the_consumer_after_the_good_items():
+    got = []
+    with pytest.raises(OSError, match="frame 7 is corrupt"):
+        for i in Prefetcher(_Source(20, fail_at=7)):
+            got.append(i)
+    assert got == list(range(7))
+    assert not _alive_prefetchers()
+
+
+def test_stopping_early_closes_the_source_in_its_thread():
+    source = _Source(10_000)
+    for i in Prefetcher(source, depth=2):
+        if i == 5:
+            break
+    assert source.closed_in == "pgv-prefetch"
+    assert source.produced < 20
+    assert not _alive_prefetchers()
+
+
+def test_an_exception_in_the_consumer_stops_the_producer():
+    source = _Source(10_000)
+    with pytest.raises(KeyboardInterrupt):
+        for i in Prefetcher(source):
+            if i == 3:
+                raise KeyboardInterrupt
+    assert source.closed_in == "pgv-prefetch"
+    assert not _alive_prefetchers()
+
+
+def test_it_can_be_iterated_again_and_counts_the_wait():
+    prefetcher = Prefetcher(range(5))
+    assert list(prefetcher) == list(prefetcher) == [0, 1, 2, 3, 4]
+    assert prefetcher.wait_s >= 0.0
+
+
+@pytest.mark.parametrize("depth", [0, -1, 2.5, True])
+def test_depth_must_be_a_positive_integer(depth):
+    with pytest.raises(ValueError, match="depth"):
+        Prefetcher(range(3), depth=depth)
+
+
+def test_a_video_decoded_ahead_gives_the_same_frames_and_final_counters(tmp_path):
+    video = tmp_path / "clip.mp4"
+    writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"mp4v"), 10.0, (64, 48))
+    for k in range(12):
+        writer.write(np.full((48, 64, 3), 20 * k, np.uint8))
+    writer.release()
+    source = VideoSource(video, stride=2)
+    direct = [(f.index, f.time_s, f.image) for f in source]
+    ahead = [(f.index, f.time_s, f.image) for f in Prefetcher(source)]
+    assert [(i, t) for i, t, _ in ahead] == [(i, t) for i, t, _ in direct]
+    assert all(np.array_equal(a, b) for (_, _, a), (_, _, b) in zip(ahead, direct, strict=True))
+    assert source.frames_decoded == 12 and source.decode_s > 0
