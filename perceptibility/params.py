@@ -246,18 +246,27 @@ class MaskParams:
 class ServoParams:
     """PD visual-servo gains (SPEC §7): ``r = kp·e + kd·de/dt`` with the error ``e`` in pixels.
 
+    The yaw defaults are tuned on closed-loop synthetic dives (``pgv simulate --closed-loop``, 640 × 360,
+    f = 320 px; :mod:`perceptibility.synthetic.closed_loop`). The plant is ``ė ≈ -f·r``, so ``kp`` sets a loop
+    time constant ``1 / (f·kp)``: 1.6 s at f = 320 px. Faster loops (``kp`` >= 0.004) centred the target worse,
+    because they pass on more of the hull centre's jitter; ``kp`` from 0.0015 to 0.003 did equally well. The
+    derivative term is off: the hull centre jumps whenever FOAs are replaced, and ``kd = 0.0002`` turned each jump
+    into a yaw-rate spike (the median target offset grew by 20–60 % on dives with sway only, with no consistent gain
+    on dives that start off heading). The gains are per pixel: for frames of another width, scale them by
+    ``640 / width`` to keep the time constant.
+
     Attributes
     ----------
     yaw_kp : float
         Proportional yaw gain, rad/s per pixel of horizontal error.
     yaw_kd : float
-        Derivative yaw gain, rad per pixel (rad/s per px/s).
+        Derivative yaw gain, rad per pixel (rad/s per px/s); 0 makes the yaw law proportional only.
     pitch_kp, pitch_kd : float
         The same for pitch on the vertical error; 0 disables the pitch command (the paper steers yaw only).
     """
 
     yaw_kp: float = 0.002
-    yaw_kd: float = 0.0002
+    yaw_kd: float = 0.0
     pitch_kp: float = 0.0
     pitch_kd: float = 0.0
 

@@ -1,13 +1,19 @@
 """Does it work? Simulate, analyze and evaluate a set of synthetic dives and print one table (SPEC §10).
 
 For every seed × turbidity: ``pgv simulate`` (:func:`reports.truth.record_dive`) renders a dive into a temporary
-folder, ``pgv analyze`` (:func:`reports.run.analyze_video`) analyzes it with the default settings, and
-``pgv evaluate`` (:func:`reports.evaluate.evaluate_run`) measures the run against the dive's truth. One row per
+folder, ``pgv analyze`` (:func:`reports.run.analyze_video`) analyzes it with the default settings except the rule,
+and ``pgv evaluate`` (:func:`reports.evaluate.evaluate_run`) measures the run against the dive's truth. One row per
 dive, then one row per turbidity and one for all dives together, go to stdout and, as markdown, to ``--out``
 (default ``docs/evaluation_suite.md``), which records the command that made it. Nothing else is kept.
 
+The runs use the paper's rule (``--rule paper``) unless told otherwise: ``pgv evaluate`` scores every rule on the
+FOAs of the run, and the question "does the rule predict which FOAs leave the field of view?" needs FOAs that are
+left to leave it. The paper's rule replaces inner vertices and keeps the outer ones until they exit; the
+``contribution`` rule replaces the outer vertices every frame, so its runs have next to no exits to predict.
+
 Aggregate rows: fractions, errors and switch rates are means over the dives; ROC AUC is the mean over the dives
-where it is defined (a dive with no exit has none); precision is pooled, ``Σ true positives / Σ predicted``.
+where it is defined (a dive with no exit has none); precision and recall are pooled: ``Σ true positives`` over
+``Σ predicted`` and over ``Σ exits``.
 
 Usage::
 
@@ -29,7 +35,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from perceptibility.params import AnalysisParams
+from perceptibility.params import ANALYSIS_RULES, AnalysisParams
 from perceptibility.synthetic import DiveSimulator, SimulationParams, TrajectoryParams, WaterParams
 from pgv import __version__
 from reports.evaluate import PREDICTORS, evaluate_run
@@ -57,6 +63,8 @@ class SuiteSettings:
         Length of each dive, seconds.
     fps : float
         Frame rate, frames per second.
+    rule : str
+        Classification rule of the runs (:data:`perceptibility.params.ANALYSIS_RULES`; module docstring).
     """
 
     seeds: tuple[int, ...] = (1, 2, 3, 4, 5)
@@ -65,6 +73,7 @@ class SuiteSettings:
     height: int = SimulationParams.height
     duration_s: float = TrajectoryParams.duration_s
     fps: float = SimulationParams.fps
+    rule: str = "paper"
 
     def simulation(self, seed: int, turbidity: float) -> SimulationParams:
         """Parameters of the dive of ``seed`` at ``turbidity``."""
@@ -100,10 +109,10 @@ class DiveRow:
         Hull-vertex rows whose point leaves the view within K frames.
     vertex_rows : int
         Hull-vertex rows with a known label.
-    auc, precision : dict of str to float
+    auc, precision, recall : dict of str to float
         Per predictor (:data:`reports.evaluate.PREDICTORS`) on the hull-vertex rows.
     true_positives, predicted : dict of str to int
-        Per predictor, the counts behind ``precision``.
+        Per predictor, the counts behind ``precision`` and ``recall``.
     centring_px : float
         Median distance of the target centre from the image centre, pixels.
     """
@@ -119,6 +128,7 @@ class DiveRow:
     vertex_rows: int
     auc: dict[str, float]
     precision: dict[str, float]
+    recall: dict[str, float]
     true_positives: dict[str, int]
     predicted: dict[str, int]
     centring_px: float
@@ -144,6 +154,7 @@ def row_from_report(report: dict[str, Any], *, label: str, turbidity: float) -> 
         vertex_rows=int(scores["velocity"]["rows"]),
         auc={p: scores[p]["auc"] for p in PREDICTORS},
         precision={p: scores[p]["precision"] for p in PREDICTORS},
+        recall={p: scores[p]["recall"] for p in PREDICTORS},
         true_positives={
             p: 0 if scores[p]["predicted"] == 0 else round(scores[p]["precision"] * scores[p]["predicted"])
             for p in PREDICTORS
@@ -159,7 +170,7 @@ def evaluate_dive(seed: int, turbidity: float, settings: SuiteSettings, work_dir
     video = work_dir / f"{name}.mp4"
     record_dive(DiveSimulator(settings.simulation(seed, turbidity)), video)
     run_dir = work_dir / f"{name}_run"
-    analyze_video(video, run_dir, AnalysisParams())
+    analyze_video(video, run_dir, AnalysisParams(rule=settings.rule))
     report = evaluate_run(run_dir, truth_path_for(video))
     return row_from_report(report, label=f"seed {seed}", turbidity=turbidity)
 
@@ -186,6 +197,7 @@ def aggregate(rows: Sequence[DiveRow], *, label: str, turbidity: float) -> DiveR
     """One row for several dives (module docstring: means, mean AUC, pooled precision)."""
     tp = {p: sum(r.true_positives[p] for r in rows) for p in PREDICTORS}
     predicted = {p: sum(r.predicted[p] for r in rows) for p in PREDICTORS}
+    exits = sum(r.exits for r in rows)
     return DiveRow(
         label=label,
         turbidity=turbidity,
@@ -194,10 +206,11 @@ def aggregate(rows: Sequence[DiveRow], *, label: str, turbidity: float) -> DiveR
         on_target_seg3=_mean([r.on_target_seg3 for r in rows]),
         tracking_error_px=_mean([r.tracking_error_px for r in rows]),
         switches_per_100=_mean([r.switches_per_100 for r in rows]),
-        exits=sum(r.exits for r in rows),
+        exits=exits,
         vertex_rows=sum(r.vertex_rows for r in rows),
         auc={p: _mean([r.auc[p] for r in rows]) for p in PREDICTORS},
         precision={p: tp[p] / predicted[p] if predicted[p] else math.nan for p in PREDICTORS},
+        recall={p: tp[p] / exits if exits else math.nan for p in PREDICTORS},
         true_positives=tp,
         predicted=predicted,
         centring_px=_mean([r.centring_px for r in rows]),
@@ -235,6 +248,7 @@ def markdown_table(rows: Sequence[DiveRow]) -> str:
          "id switches / 100 fr", "exits / vertex rows"]
         + [f"AUC {_SHORT[p]}" for p in PREDICTORS]
         + [f"precision {_SHORT[p]} (%)" for p in PREDICTORS]
+        + [f"recall {_SHORT[p]} (%)" for p in PREDICTORS]
         + ["centring error (px)"]
     )
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join(["---"] + ["---:"] * (len(header) - 1)) + "|"]
@@ -245,6 +259,7 @@ def markdown_table(rows: Sequence[DiveRow]) -> str:
              _fmt(r.switches_per_100, "2"), f"{r.exits} / {r.vertex_rows}"]
             + [_fmt(r.auc[p], "2") for p in PREDICTORS]
             + [_fmt(r.precision[p], "%") for p in PREDICTORS]
+            + [_fmt(r.recall[p], "%") for p in PREDICTORS]
             + [_fmt(r.centring_px, "1")]
         )
         lines.append("| " + " | ".join(cells) + " |")
@@ -260,7 +275,7 @@ def ranking(row: DiveRow) -> str:
 def document(rows: Sequence[DiveRow], settings: SuiteSettings, command: str) -> str:
     """The markdown file: what was run, the table, the legend (the same dives give the same text)."""
     table = summary_rows(rows)
-    defaults = AnalysisParams()
+    analysis = AnalysisParams(rule=settings.rule)
     return "\n".join([
         "# Evaluation suite",
         "",
@@ -269,18 +284,19 @@ def document(rows: Sequence[DiveRow], settings: SuiteSettings, command: str) -> 
         f"Dives: `pgv simulate` defaults (8 m to 1 m approach, {TrajectoryParams.sway_deg:g}° sway bound) at "
         f"{settings.width}×{settings.height}, {settings.duration_s:g} s at {settings.fps:g} frames/s, seeds "
         f"{', '.join(map(str, settings.seeds))}, turbidity {', '.join(f'{t:g}' for t in settings.turbidities)} "
-        f"(default {WaterParams.turbidity:g}). Analysis: `pgv analyze` defaults (rule `{defaults.rule}`, task "
-        f"`{defaults.task}`, {defaults.tracking.n_foas} FOAs). Evaluation: `pgv evaluate` defaults.",
+        f"(default {WaterParams.turbidity:g}). Analysis: `pgv analyze --rule {analysis.rule}`, defaults otherwise "
+        f"(task `{analysis.task}`, {analysis.tracking.n_foas} FOAs); every rule is scored on the FOAs of these runs. "
+        "Evaluation: `pgv evaluate` defaults.",
         "",
         markdown_table(table),
         ranking(table[-1]),
         "",
         "Columns: *on target*: FOA rows inside the target region; *tracking error*: median reprojection error of the "
         "FOAs against the truth; *exits / vertex rows*: hull-vertex rows whose point leaves the field of view within "
-        "K frames, of those with a known label; *AUC*, *precision*: how well each rule (and the velocity "
+        "K frames, of those with a known label; *AUC*, *precision*, *recall*: how well each rule (and the velocity "
         "time-to-exit predictor) predicts that exit on the hull-vertex rows (AUC 0.5 is chance, below 0.5 is "
         "inverted); *centring error*: median distance of the target centre from the image centre. Aggregate rows: "
-        "means over the dives (AUC over the dives with an exit), precision pooled over the dives.",
+        "means over the dives (AUC over the dives with an exit), precision and recall pooled over the dives.",
         "",
     ])
 
@@ -307,12 +323,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--size", default=f"{defaults.width}x{defaults.height}", help="frame size WIDTHxHEIGHT")
     parser.add_argument("--duration", type=float, default=defaults.duration_s, help="dive length, seconds")
     parser.add_argument("--fps", type=float, default=defaults.fps, help="frame rate")
+    parser.add_argument("--rule", choices=ANALYSIS_RULES, default=defaults.rule,
+                        help=f"classification rule of the runs (default {defaults.rule})")
     parser.add_argument("--jobs", type=int, default=_jobs_default(), help="dives at once (default: the CPUs)")
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help=f"markdown file (default {DEFAULT_OUT})")
     args = parser.parse_args(argv)
     try:
         width, height = (int(v) for v in args.size.lower().split("x"))
-        settings = SuiteSettings(tuple(args.seeds), tuple(args.turbidity), width, height, args.duration, args.fps)
+        settings = SuiteSettings(tuple(args.seeds), tuple(args.turbidity), width, height, args.duration, args.fps,
+                                 args.rule)
         settings.simulation(settings.seeds[0], settings.turbidities[0])
     except (ValueError, IndexError) as exc:
         parser.error(str(exc) or "no seed or turbidity given")

@@ -14,6 +14,7 @@ def row(label, turbidity, *, auc, tp, predicted, on_target=0.5):
         label=label, turbidity=turbidity, dives=1, on_target_seg2=on_target, on_target_seg3=on_target,
         tracking_error_px=1.0, switches_per_100=2.0, exits=3, vertex_rows=100,
         auc=dict.fromkeys(PREDICTORS, auc), precision=dict.fromkeys(PREDICTORS, precision),
+        recall=dict.fromkeys(PREDICTORS, tp / 3),
         true_positives=dict.fromkeys(PREDICTORS, tp), predicted=dict.fromkeys(PREDICTORS, predicted), centring_px=4.0,
     )
 
@@ -27,6 +28,7 @@ def test_aggregate_means_the_dives_ignores_undefined_auc_and_pools_precision():
     assert mean.on_target_seg2 == pytest.approx(0.6)
     assert mean.auc["paper"] == pytest.approx(0.7)
     assert mean.precision["velocity"] == pytest.approx(4 / 20)
+    assert mean.recall["velocity"] == pytest.approx(4 / 9)
 
 
 def test_summary_rows_put_each_turbidity_mean_after_its_dives_and_all_dives_last():

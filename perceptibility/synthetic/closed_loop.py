@@ -39,6 +39,7 @@ from perceptibility.pipeline import Analyzer, FrameResult
 from perceptibility.synthetic.render import DiveSimulator, FrameTruth, SimulatedFrame
 
 __all__ = [
+    "CENTRED_FRACTION",
     "CentringSummary",
     "ClosedLoopFrame",
     "VehicleParams",
