@@ -5,7 +5,7 @@ Parses and validates the options into :class:`perceptibility.synthetic.Simulatio
 frames come from :func:`perceptibility.synthetic.closed_loop.fly_closed_loop`: pgv's pipeline steers the yaw while
 the dive is rendered, and the truth holds the flown poses. Either way the command reports how well the target centre
 stayed at the image centre (:func:`perceptibility.synthetic.closed_loop.centring_summary`); a closed loop is
-compared with the same vehicle flying open loop (servo off, same seed and initial heading).
+compared with the same vehicle flying open loop (servo off, same seed, initial heading and yaw drift).
 """
 
 from __future__ import annotations
@@ -89,6 +89,9 @@ def build_closed_loop(
     vehicle_tau: float | None,
     max_yaw_rate: float | None,
     initial_yaw: float | None,
+    drift: float | None = None,
+    drift_noise: float | None = None,
+    drift_tau: float | None = None,
 ) -> tuple[AnalysisParams, VehicleParams]:
     """The flying pipeline's parameters and the vehicle of the ``--closed-loop`` options (``None``: default).
 
@@ -101,6 +104,9 @@ def build_closed_loop(
         "yaw_time_constant_s": vehicle_tau,
         "max_yaw_rate_deg_s": max_yaw_rate,
         "initial_yaw_deg": initial_yaw,
+        "drift_deg_s": drift,
+        "drift_noise_deg_s": drift_noise,
+        "drift_tau_s": drift_tau,
     }
     try:
         analysis = AnalysisParams.from_options(yaw_kp=kp, yaw_kd=kd)
@@ -148,7 +154,7 @@ def simulate(
         bool,
         typer.Option(
             "--closed-loop", help="pgv's pipeline analyzes each frame as it is rendered and its yaw-rate command "
-            "steers the vehicle; the sway is a disturbance. The truth holds the flown poses."
+            "steers the vehicle; the sway and the yaw drift are disturbances. The truth holds the flown poses."
         ),
     ] = False,
     kp: o.Kp = None,
@@ -177,6 +183,33 @@ def simulate(
             "open-loop comparison keeps it). [default: 0]",
         ),
     ] = None,
+    drift: Annotated[
+        float | None,
+        typer.Option(
+            "--drift",
+            metavar="DEG_PER_S",
+            help=f"Constant yaw drift of the vehicle (current, thruster asymmetry), degrees/s, positive turns it "
+            f"right (--closed-loop; the open-loop comparison drifts too). [default: {_VEHICLE.drift_deg_s:g}]",
+        ),
+    ] = None,
+    drift_noise: Annotated[
+        float | None,
+        typer.Option(
+            "--drift-noise",
+            metavar="DEG_PER_S",
+            help=f"Standard deviation of the slowly varying part of the yaw drift, degrees/s, drawn from --seed "
+            f"(--closed-loop). [default: {_VEHICLE.drift_noise_deg_s:g}]",
+        ),
+    ] = None,
+    drift_tau: Annotated[
+        float | None,
+        typer.Option(
+            "--drift-tau",
+            metavar="S",
+            help=f"Correlation time of the slowly varying part of the yaw drift, seconds (--closed-loop). "
+            f"[default: {_VEHICLE.drift_tau_s:g}]",
+        ),
+    ] = None,
     as_json: o.Json = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress or summary on stderr.")] = False,
 ) -> None:
@@ -184,7 +217,8 @@ def simulate(
     if out.suffix.lower() != ".mp4":
         raise UsageError(f"--out must name an .mp4 file, got {str(out)!r}")
     loop_options = {"--kp": kp, "--kd": kd, "--vehicle-tau": vehicle_tau, "--max-yaw-rate": max_yaw_rate,
-                    "--initial-yaw": initial_yaw}
+                    "--initial-yaw": initial_yaw, "--drift": drift, "--drift-noise": drift_noise,
+                    "--drift-tau": drift_tau}
     stray = [name for name, value in loop_options.items() if value is not None]
     if stray and not closed_loop:
         raise UsageError(f"{', '.join(stray)} only apply with --closed-loop")
@@ -200,7 +234,8 @@ def simulate(
         hfov=hfov,
     )
     analysis, vehicle = build_closed_loop(
-        kp=kp, kd=kd, vehicle_tau=vehicle_tau, max_yaw_rate=max_yaw_rate, initial_yaw=initial_yaw
+        kp=kp, kd=kd, vehicle_tau=vehicle_tau, max_yaw_rate=max_yaw_rate, initial_yaw=initial_yaw,
+        drift=drift, drift_noise=drift_noise, drift_tau=drift_tau,
     )
     n = params.frame_count
     simulator = DiveSimulator(params)
@@ -224,7 +259,7 @@ def simulate(
         list(truth.target_polygon_px), truth.camera
     )}
     if closed_loop:
-        open_loop = open_loop_truths(simulator, yaw_offset_deg=vehicle.initial_yaw_deg)
+        open_loop = open_loop_truths(simulator, vehicle)
         centring["open_loop"] = centring_summary([t.target_polygon_px for t in open_loop], truth.camera)
     if as_json:
         summary = {

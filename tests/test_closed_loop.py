@@ -1,5 +1,6 @@
-"""Closed-loop dives: the vehicle integrates the commanded yaw rate, a target to the right makes the servo turn
-right and shrinks the offset, the truth holds the flown poses, and ``pgv simulate --closed-loop`` records them."""
+"""Closed-loop dives: the vehicle integrates the commanded yaw rate and its yaw drift, a target to the right makes
+the servo turn right and shrinks the offset, under a drift the open loop loses the target while the closed loop keeps
+it centred, the truth holds the flown poses, and ``pgv simulate --closed-loop`` records them."""
 
 import json
 import math
@@ -19,14 +20,19 @@ from perceptibility.synthetic.closed_loop import (
     centring_summary,
     fly_closed_loop,
     open_loop_truths,
+    open_loop_yaw,
+    yaw_disturbance,
 )
 from reports.truth import read_truth, truth_path_for
 from reports.video import VideoSource
 
 runner = CliRunner()
 SMALL = SimulationParams(seed=2, width=320, height=180, fps=10.0, trajectory=TrajectoryParams(duration_s=4.0))
-#: A vehicle that starts 10° left of the target, so the target is right of the image centre.
-HEADING_ERROR = VehicleParams(initial_yaw_deg=-10.0)
+#: A vehicle in still water that starts 10° left of the target, so the target is right of the image centre.
+HEADING_ERROR = VehicleParams(initial_yaw_deg=-10.0).still
+#: A vehicle on the scripted heading that a current turns right by 5°/s (20° over the 4 s dive, 3× the 32 px bound
+#: at f = 160 px), with the default slowly varying part.
+DRIFTING = VehicleParams(drift_deg_s=5.0)
 #: Gains for f = 160 px: a loop time constant 1 / (f·kp) of 0.6 s, short enough for a 4 s dive.
 FAST = AnalysisParams(servo=ServoParams(yaw_kp=0.01, yaw_kd=0.0))
 
@@ -74,7 +80,8 @@ def test_vehicle_without_lag_integrates_the_saturated_command():
 @pytest.mark.parametrize(
     ("kwargs", "message"),
     [({"yaw_time_constant_s": -1.0}, "yaw_time_constant_s"), ({"max_yaw_rate_deg_s": 0.0}, "max_yaw_rate"),
-     ({"initial_yaw_deg": math.nan}, "initial_yaw_deg")],
+     ({"initial_yaw_deg": math.nan}, "initial_yaw_deg"), ({"drift_deg_s": math.inf}, "drift_deg_s"),
+     ({"drift_noise_deg_s": -0.1}, "drift_noise_deg_s"), ({"drift_tau_s": 0.0}, "drift_tau_s")],
 )
 def test_bad_vehicle_parameters_are_refused(kwargs, message):
     with pytest.raises(ValueError, match=message):
@@ -87,6 +94,31 @@ def test_bad_steps_are_refused():
         vehicle.step(0.1, 0.0)
     with pytest.raises(ValueError, match="command"):
         vehicle.step(math.nan, 0.1)
+    with pytest.raises(ValueError, match="disturbance"):
+        vehicle.step(0.1, 0.1, math.nan)
+
+
+def test_the_disturbance_adds_to_the_yaw_rate():
+    vehicle = YawVehicle(VehicleParams(yaw_time_constant_s=0.0))
+    vehicle.step(math.radians(4.0), 0.5, disturbance_deg_s=-1.0)
+    assert vehicle.yaw_deg == pytest.approx(1.5)
+    assert vehicle.rate_rad_s == pytest.approx(math.radians(4.0))  # the thrusters' rate, without the drift
+
+
+def test_the_disturbance_is_a_drift_plus_a_stationary_ou_process_fixed_by_the_seed():
+    params = VehicleParams(drift_deg_s=1.0, drift_noise_deg_s=0.5, drift_tau_s=3.0)
+    d = yaw_disturbance(params, 7, 200_000, 0.05)
+    np.testing.assert_array_equal(d, yaw_disturbance(params, 7, 200_000, 0.05))
+    assert not np.array_equal(d[:100], yaw_disturbance(params, 8, 100, 0.05))
+    noise = d - 1.0
+    assert noise.mean() == pytest.approx(0.0, abs=0.05)
+    assert noise.std() == pytest.approx(0.5, rel=0.05)
+    lag = round(3.0 / 0.05)  # one correlation time: correlation exp(-1)
+    assert np.corrcoef(noise[:-lag], noise[lag:])[0, 1] == pytest.approx(math.exp(-1.0), abs=0.05)
+    np.testing.assert_array_equal(yaw_disturbance(params.still, 7, 50, 0.05), np.zeros(50))
+    assert yaw_disturbance(params, 7, 0, 0.05).shape == (0,)
+    with pytest.raises(ValueError, match="steps"):
+        yaw_disturbance(params, 7, -1, 0.05)
 
 
 def test_a_target_to_the_right_makes_the_servo_turn_right_and_the_offset_shrink():
@@ -120,7 +152,7 @@ def test_the_pipeline_steers_towards_the_target_and_beats_the_open_loop(flight):
     assert frames[0].result.yaw_rate > 0.0  # the target starts to the right
     assert frames[10].turned_yaw_deg > HEADING_ERROR.initial_yaw_deg + 3.0
     closed = centring_summary([f.frame.truth.target_polygon_px for f in frames], simulator.camera)
-    held = open_loop_truths(simulator, yaw_offset_deg=HEADING_ERROR.initial_yaw_deg)
+    held = open_loop_truths(simulator, HEADING_ERROR)
     open_loop = centring_summary([t.target_polygon_px for t in held], simulator.camera)
     assert closed.in_view == 1.0
     assert closed.median_abs_dx_px < 0.5 * open_loop.median_abs_dx_px
@@ -142,6 +174,41 @@ def test_open_loop_truths_are_those_of_the_open_loop_dive():
     simulator = DiveSimulator(SMALL)
     for expected, got in zip(simulator.frames(), open_loop_truths(simulator), strict=True):
         np.testing.assert_array_equal(expected.truth.H, got.H)
+    still = open_loop_truths(simulator, VehicleParams().still)  # no heading error, no drift
+    for expected, got in zip(simulator.frames(), still, strict=True):
+        np.testing.assert_array_equal(expected.truth.H, got.H)
+
+
+def test_without_visual_feedback_the_heading_error_accumulates():
+    simulator = DiveSimulator(SMALL)
+    turned = open_loop_yaw(simulator, DRIFTING)
+    dt = 1.0 / SMALL.fps
+    expected = np.concatenate([[0.0], np.cumsum(yaw_disturbance(DRIFTING, SMALL.seed, SMALL.frame_count, dt))[:-1]])
+    np.testing.assert_allclose(turned, expected * dt, atol=1e-9)
+    assert turned[-1] == pytest.approx(5.0 * 3.9, abs=4.0)  # the drift over 39 steps, give or take the noise
+    np.testing.assert_array_equal(open_loop_yaw(simulator, DRIFTING.still), np.zeros(SMALL.frame_count))
+
+
+@pytest.fixture(scope="module")
+def drifting_flight():
+    simulator = DiveSimulator(SMALL)
+    return simulator, list(fly_closed_loop(simulator, FAST, DRIFTING))
+
+
+def test_under_a_drift_the_closed_loop_keeps_the_target_centred_and_the_open_loop_loses_it(drifting_flight):
+    simulator, frames = drifting_flight
+    closed = centring_summary([f.frame.truth.target_polygon_px for f in frames], simulator.camera)
+    open_loop = centring_summary([t.target_polygon_px for t in open_loop_truths(simulator, DRIFTING)],
+                                 simulator.camera)
+    assert open_loop.within_horizontal <= 0.6  # the open loop drifts off
+    assert closed.in_view == 1.0
+    assert closed.within_horizontal >= open_loop.within_horizontal + 0.2
+    assert closed.p90_abs_dx_px < 0.7 * open_loop.p90_abs_dx_px
+    # the same disturbance as the open loop, and the servo turning against it (to the left, once it has settled)
+    dt = 1.0 / SMALL.fps
+    np.testing.assert_array_equal([f.disturbance_deg_s for f in frames],
+                                  yaw_disturbance(DRIFTING, SMALL.seed, SMALL.frame_count, dt))
+    assert np.median([f.yaw_rate_rad_s for f in frames[10:]]) < 0.0
 
 
 def square(cx, cy, half=5.0):
@@ -170,8 +237,8 @@ CLI = ["simulate", "--seed", "2", "--duration", "1", "--fps", "10", "--size", "3
 
 def test_simulate_closed_loop_writes_the_flown_dive_and_compares_it_with_the_open_loop(tmp_path):
     video = tmp_path / "dive.mp4"
-    result = runner.invoke(app, [*CLI, "--closed-loop", "--initial-yaw", "-10", "--kp", "0.01", "--json",
-                                 "--out", str(video)])
+    result = runner.invoke(app, [*CLI, "--closed-loop", "--initial-yaw", "-10", "--kp", "0.01", "--drift", "0",
+                                 "--drift-noise", "0", "--json", "--out", str(video)])
     assert result.exit_code == 0, result.output
     summary = json.loads(result.stdout)
     assert summary["closed_loop"] is True and set(summary["centring"]) == {"closed_loop", "open_loop"}
@@ -179,6 +246,7 @@ def test_simulate_closed_loop_writes_the_flown_dive_and_compares_it_with_the_ope
     assert len(list(VideoSource(video))) == len(truth) == 10
     loop = truth.parameters["closed_loop"]
     assert loop["vehicle"]["initial_yaw_deg"] == -10.0 and loop["analysis"]["servo"]["yaw_kp"] == 0.01
+    assert (loop["vehicle"]["drift_deg_s"], loop["vehicle"]["drift_noise_deg_s"]) == (0.0, 0.0)
     simulator = DiveSimulator(SimulationParams(seed=2, width=320, height=180, fps=10.0,
                                                trajectory=TrajectoryParams(duration_s=1.0)))
     sway = np.array([simulator.trajectory.pose_at(t).yaw_deg for t in truth.time_s])
@@ -188,7 +256,26 @@ def test_simulate_closed_loop_writes_the_flown_dive_and_compares_it_with_the_ope
     assert summary["centring"]["closed_loop"]["within_horizontal"] == expected.within_horizontal
 
 
-def test_closed_loop_options_need_closed_loop(tmp_path):
-    result = runner.invoke(app, [*CLI, "--kp", "0.01", "--out", str(tmp_path / "d.mp4")])
-    assert result.exit_code == 2 and "--closed-loop" in result.stderr
+@pytest.mark.parametrize("option", ["--kp", "--drift", "--drift-noise", "--drift-tau"])
+def test_closed_loop_options_need_closed_loop(tmp_path, option):
+    result = runner.invoke(app, [*CLI, option, "0.5", "--out", str(tmp_path / "d.mp4")])
+    assert result.exit_code == 2 and "--closed-loop" in result.stderr and option in result.stderr
     assert not list(tmp_path.iterdir())
+
+
+def test_the_drift_options_reach_the_vehicle_and_the_open_loop_comparison(tmp_path):
+    video = tmp_path / "dive.mp4"
+    result = runner.invoke(app, [*CLI, "--closed-loop", "--drift", "-8", "--drift-noise", "0.2", "--drift-tau", "2",
+                                 "--json", "--out", str(video)])
+    assert result.exit_code == 0, result.output
+    vehicle = read_truth(truth_path_for(video)).parameters["closed_loop"]["vehicle"]
+    assert (vehicle["drift_deg_s"], vehicle["drift_noise_deg_s"], vehicle["drift_tau_s"]) == (-8.0, 0.2, 2.0)
+    simulator = DiveSimulator(SimulationParams(seed=2, width=320, height=180, fps=10.0,
+                                               trajectory=TrajectoryParams(duration_s=1.0)))
+    drifting = VehicleParams(drift_deg_s=-8.0, drift_noise_deg_s=0.2, drift_tau_s=2.0)
+    expected = centring_summary([t.target_polygon_px for t in open_loop_truths(simulator, drifting)],
+                                simulator.camera)
+    assert json.loads(result.stdout)["centring"]["open_loop"]["median_abs_dx_px"] == pytest.approx(
+        expected.median_abs_dx_px)
+    bad = runner.invoke(app, [*CLI, "--closed-loop", "--drift-tau", "0", "--out", str(tmp_path / "e.mp4")])
+    assert bad.exit_code == 2 and "drift_tau_s" in bad.stderr
