@@ -1,13 +1,17 @@
 """Benchmark: ``pgv batch --jobs 2`` against ``--jobs 1`` (SPEC §12 target: >= 1.7x the throughput on 2 cores).
 
-Renders two synthetic dives (640 x 360, 30 s: long enough that starting the command and its worker processes, about
-3 s, does not dominate) and copies them into an archive of eight videos in a temporary folder (each copy is analyzed
-in full; copying only saves rendering time), then times the whole command, as a user runs it,
+Renders two synthetic dives (640 x 360, 30 s) and copies them into an archive of 32 videos in a temporary folder
+(each copy is analyzed in full; copying only saves rendering time), then times the whole command, as a user runs it,
 ``python -m pgv batch ARCHIVE --out DIR --jobs J --force``, alternating J = 1 and 2 a few times. The best
 wall time of each is kept (the machine may be shared: the best run is the least disturbed one), and the speed-up is
 their ratio. Exit status 1 when it is below 1.7.
 
-Run: ``.venv/bin/python benchmarks/bench_batch.py`` (about two minutes on 2 cores).
+Starting the command and then its workers costs about 3 s whatever the number of jobs (two interpreters importing
+pgv, one after the other), a serial part that bounds the speed-up: ``(S + W) / (S + W / 2)`` for ``W`` seconds of
+analysis. The archive holds about 65 s of analysis on one core (an archive of real dives holds hours), so that the
+start-up does not hide the parallel part.
+
+Run: ``.venv/bin/python benchmarks/bench_batch.py`` (about four minutes on 2 cores).
 """
 
 from __future__ import annotations
@@ -22,7 +26,7 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-N_RENDERED, COPIES, DURATION_S, SIZE = 2, 4, 30, "640x360"
+N_RENDERED, COPIES, DURATION_S, SIZE = 2, 16, 30, "640x360"
 N_DIVES = N_RENDERED * COPIES
 REPEATS = 2
 TARGET = 1.7

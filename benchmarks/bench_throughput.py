@@ -132,11 +132,24 @@ def _load() -> str:
     return " ".join(f"{x:.2f}" for x in os.getloadavg())
 
 
+def _cpu_seconds() -> tuple[float, float]:
+    """(busy seconds of all CPUs from ``/proc/stat``, CPU seconds of this process); busy is NaN off Linux."""
+    ours = sum(os.times()[:4])
+    try:
+        fields = [float(v) for v in Path("/proc/stat").read_text().split("\n", 1)[0].split()[1:]]
+    except OSError:
+        return math.nan, ours
+    idle = fields[3] + fields[4]  # idle, iowait
+    return (sum(fields[:8]) - idle) / os.sysconf("SC_CLK_TCK"), ours
+
+
 def run(args: argparse.Namespace) -> dict[str, Any]:
     """Every measurement of the module docstring; returns the results (also what ``--json`` saves)."""
     width, height = (int(v) for v in args.size.lower().split("x"))
     video, truth = cached_dive(width, height, args.duration, fps=args.fps, seed=args.seed, cache=args.cache)
     load_before = _load()
+    busy_before, ours_before = _cpu_seconds()
+    start = time.perf_counter()
     rounds = []
     with tempfile.TemporaryDirectory(prefix="pgv-bench-") as tmp:
         for k in range(args.rounds):
@@ -152,6 +165,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             })
             print(f"round {k + 1}: decode {rounds[-1]['decode_fps']:.1f}, KLT {rounds[-1]['klt_fps']:.1f}, "
                   f"pgv {rounds[-1]['pgv_fps']:.1f} frames/s", file=sys.stderr, flush=True)
+        busy, ours = (after - before for after, before in zip(_cpu_seconds(), (busy_before, ours_before), strict=True))
+        others = max(0.0, busy - ours) / (time.perf_counter() - start)  # CPUs' worth used by other processes
         median_round = sorted(range(args.rounds), key=lambda i: rounds[i]["pgv_fps"])[args.rounds // 2]
         dive_accuracy = accuracy(Path(tmp) / f"run{median_round}", truth)
         analyze_video(SAMPLE, Path(tmp) / "sample", AnalysisParams(), force=True)
@@ -163,6 +178,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "cpus": os.cpu_count(),
         "load_before": load_before,
         "load_after": _load(),
+        "other_processes_cpus": others,
         "rounds": rounds,
         "decode_fps": statistics.median(r["decode_fps"] for r in rounds),
         "klt_fps": statistics.median(r["klt_fps"] for r in rounds),
@@ -197,7 +213,8 @@ def report(results: dict[str, Any], before: dict[str, Any] | None) -> str:
     w, h = results["size"]
     lines = [
         f"pgv throughput: {results['video']} ({w}x{h}, {results['frames']} frames), {len(results['rounds'])} rounds, "
-        f"{results['cpus']} CPUs, load average {results['load_before']} before, {results['load_after']} after",
+        f"{results['cpus']} CPUs, load average {results['load_before']} before, {results['load_after']} after;",
+        f"other processes used {results['other_processes_cpus']:.2f} of the {results['cpus']} CPUs during the rounds",
         "",
         f"{'round':>6} {'decode fps':>11} {'KLT fps':>9} {'pgv fps':>9} {'pgv/decode':>11} {'pgv/KLT':>9}",
     ]

@@ -235,4 +235,7 @@ def saliency_map(image_bgr: NDArray[np.uint8], *, params: AttentionParams | None
     height, width = image_bgr.shape[:2]
     small = downsample(image_bgr, processing_size(width, height, long_side=params.long_side))
     saliency = saliency_from_lab(lab_for_attention(small, params=params), params=params)
-    return cv2.resize(saliency, (width, height), interpolation=cv2.INTER_LINEAR)
+    resized = cv2.resize(saliency, (width, height), interpolation=cv2.INTER_LINEAR).reshape(height, width)
+    # Interpolation can fall between the samples around the peak: the map keeps its 1 at the most salient place.
+    peak = float(resized.max())
+    return resized / np.float32(peak) if peak > 0.0 else resized

@@ -55,14 +55,16 @@ def _check_numbers(params: object) -> None:
 class AttentionParams:
     """Underwater visual attention: colour, Itti–Koch–Niebur centre–surround and weights (SPEC §4).
 
-    Pyramid levels are counted as in Itti et al. (1998), whose level 0 is a ~640 px image: the processing
-    image (longer side ``long_side``, ~160 px) plays the role of Itti's level ``base_level`` = 2, so the
+    Pyramid levels are counted as in Itti et al. (1998), whose level 0 is a ~512–640 px image: the processing
+    image (longer side ``long_side``, 128 px) plays the role of Itti's level ``base_level`` = 2, so the
     published centres c ∈ {2, 3, 4} and surrounds s = c + δ, δ ∈ {3, 4} keep their meaning (the coarsest
     surround, level 8, is a few pixels wide, as in the original).
     """
 
-    #: Longer side, in pixels, of the processing copy of the mask sub-image (never enlarged). Sets the speed.
-    long_side: int = 160
+    #: Longer side, in pixels, of the processing copy of the mask sub-image (never enlarged). Sets the speed:
+    #: attention and superpixels cost about 25 % less at 128 than at 160 px, with the same FOAs on target and
+    #: drift on the synthetic dives (README, "Speed and memory").
+    long_side: int = 128
     #: Itti pyramid level represented by the processing image (level 0 would be 2**base_level times larger).
     base_level: int = 2
     #: Centre levels c of the centre–surround differences (Itti 1998: 2, 3, 4).
@@ -127,8 +129,9 @@ class SuperpixelParams:
     n_segments: int = 150
     #: SLIC compactness m in stretched-colour units: a spatial offset of one grid step weighs like this colour gap.
     compactness: float = 0.4
-    #: Assignment/update iterations of the local k-means (SLIC uses 10; 3 are enough from a grid start).
-    n_iter: int = 3
+    #: Assignment/update iterations of the local k-means (SLIC uses 10; from a grid start, 2 give the same FOAs on
+    #: target and drift as 3 on the synthetic dives, at 0.1 ms less per frame).
+    n_iter: int = 2
     #: Superpixels smaller than this fraction of a grid cell are fragments and give no candidate.
     min_area_fraction: float = 0.25
 

@@ -179,10 +179,11 @@ class Analyzer:
         return np.full(n, float(self.params.depth_m))
 
     def prepare(self, frame_bgr: NDArray[np.uint8], position: int) -> PreparedFrame:
-        """The full-resolution work on one frame (module docstring, step 1); thread-safe.
+        """The full-resolution work on one frame (module docstring, step 1).
 
-        It reads only the frame, the schedule and the parameters, so another thread may prepare the coming frames
-        while :meth:`process` analyzes this one; its time is counted under ``timings["prepare"]``.
+        It reads only the frame, the schedule and the parameters, never the analysis state, so one other thread
+        may prepare the coming frames while :meth:`process` analyzes this one. Its time is counted under
+        ``timings["prepare"]``.
 
         Parameters
         ----------

@@ -30,10 +30,10 @@ position is predicted by pyramidal Lucas–Kanade (``cv2.calcOpticalFlowPyrLK``,
 frame, which the tracker keeps, and checked by tracking it back (forward–backward error at most ``lk_fb_max_px``;
 Kalal, Mikolajczyk & Matas 2010). The predicted position enters the position term of the matching cost; the
 identity stays descriptor-based, as in the paper; a matched FOA *reports* the LK position, so it follows the
-physical point instead of the centroid. If LK fails for a matched FOA, it moves to its
-candidate's centroid (``lk_fallback_to_candidate``) or is lost. A matched FOA's colour descriptor follows its
-candidate's with rate ``colour_smoothing``. Without ``gray``, positions are the matched centroids (the paper's
-method). Everything is deterministic.
+physical point instead of the centroid. If LK fails for a matched FOA, it moves to its candidate's centroid
+(``lk_fallback_to_candidate``) or is lost. A matched FOA's colour descriptor follows its candidate's with rate
+``colour_smoothing``. Without ``gray``, positions are the matched centroids (the paper's method). Everything is
+deterministic.
 """
 
 from __future__ import annotations
@@ -221,7 +221,7 @@ class FoaTracker:
         )
         predicted, tracked = previous.xy, np.zeros(len(previous), bool)
         if lk_active:
-            predicted, tracked = self._track(self._lk_image, lk_image, previous.xy)  # type: ignore[arg-type]
+            predicted, tracked = self._track(self._lk_image, lk_image, previous.xy)
         self._lk_image = lk_image
 
         rows, cols = self._match(previous, predicted, candidates)

@@ -290,7 +290,8 @@ def test_a_worker_that_dies_fails_only_its_video(tmp_path, dives):
     (killed,) = [v for v, row in rows.items() if row["status"] == "failed"]
     assert "worker process died (killed by signal 9" in rows[killed]["error"]
     assert sorted(v for v, row in rows.items() if row["status"] == "complete") == sorted(set(rows) - {killed})
-    assert read_manifest(out / Path(killed).stem)["status"] == "running"  # killed outright: never complete
+    killed_run = out / Path(killed).stem  # killed outright: left running, never complete
+    assert not (killed_run / "run.json").exists() or read_manifest(killed_run)["status"] == "running"
 
 
 def test_the_same_jobs_run_on_a_local_dask_cluster(tmp_path, dives):

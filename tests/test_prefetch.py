@@ -1,4 +1,4 @@
-"""Decoding ahead in a background thread (reports.prefetch): order, bounded lead, errors, early stop."""
+"""Decoding ahead in a background thread (reports.prefetch; Analyzer.prepare): order, bounded lead, errors, stop."""
 
 import threading
 
@@ -6,6 +6,10 @@ import cv2
 import numpy as np
 import pytest
 
+from perceptibility.camera import Camera
+from perceptibility.mask import MaskSchedule
+from perceptibility.params import AnalysisParams
+from perceptibility.pipeline import Analyzer
 from reports.prefetch import Prefetcher
 from reports.video import VideoSource
 
@@ -103,3 +107,41 @@ def test_a_video_decoded_ahead_gives_the_same_frames_and_final_counters(tmp_path
     assert [(i, t) for i, t, _ in ahead] == [(i, t) for i, t, _ in direct]
     assert all(np.array_equal(a, b) for (_, _, a), (_, _, b) in zip(ahead, direct, strict=True))
     assert source.frames_decoded == 12 and source.decode_s > 0
+
+
+def _reef_clip(n, width=320, height=180, seed=0):
+    """Frames of a drifting textured scene with a warm blob: enough for FOAs, LK and classification."""
+    rng = np.random.default_rng(seed)
+    texture = cv2.GaussianBlur(rng.normal(0, 1, (height + n, width + n)).astype(np.float32), (0, 0), 3.0)
+    canvas = np.array([150, 135, 70], np.float32) + 300 * texture[..., None] * np.array([1, 0.9, 0.6], np.float32)
+    for _ in range(12):
+        x, y = rng.integers((width // 3, height // 3), (2 * width // 3 + n, 2 * height // 3 + n))
+        cv2.circle(canvas, (int(x), int(y)), 6, (60, 110, 230), -1)
+    canvas = np.clip(canvas, 0, 255).astype(np.uint8)
+    return [np.ascontiguousarray(canvas[k : k + height, k : k + width]) for k in range(n)]
+
+
+def test_frames_prepared_ahead_in_the_thread_give_the_same_analysis():
+    frames = _reef_clip(30)
+    params = AnalysisParams()
+    camera = Camera.from_hfov(320, 180, params.hfov_deg)
+    schedule = MaskSchedule(len(frames), 20.0, params.mask)
+    alone, ahead = Analyzer(camera, params, schedule), Analyzer(camera, params, schedule)
+    expected = [alone.process(f, k, k / 20) for k, f in enumerate(frames)]
+    prepared = Prefetcher((f, ahead.prepare(f, k)) for k, f in enumerate(frames))
+    got = [ahead.process(f, p.position, p.position / 20, prepared=p) for f, p in prepared]
+    assert sum(r.n_foas for r in expected) > 100
+    for a, b in zip(expected, got, strict=True):
+        np.testing.assert_array_equal(a.ids, b.ids)
+        np.testing.assert_array_equal(a.xy, b.xy)
+        np.testing.assert_array_equal(a.removed, b.removed)
+        assert a.mask_box == b.mask_box and a.yaw_rate == b.yaw_rate
+    assert ahead.timings["prepare"] > 0
+
+
+def test_a_frame_prepared_for_another_position_is_refused():
+    frames = _reef_clip(2)
+    params = AnalysisParams()
+    analyzer = Analyzer(Camera.from_hfov(320, 180, params.hfov_deg), params, MaskSchedule(2, 20.0, params.mask))
+    with pytest.raises(ValueError, match="position 1, not 0"):
+        analyzer.process(frames[0], 0, 0.0, prepared=analyzer.prepare(frames[1], 1))
