@@ -335,7 +335,7 @@ def _to_blocks(
     """``(h, w, c)`` float32 image -> ``(B, c, S·S)`` block layout of :class:`_Blocks` (into ``out``), padding 0."""
     (gy, gx), s = cells, step
     o = s // 2
-    c = 1 if image.ndim == 2 else image.shape[2]
+    c = image.shape[2]
     out = np.empty(((gy + 1) * (gx + 1), c, s * s), np.float32) if out is None else out
     padded = cv2.copyMakeBorder(image, o, s - o, o, s - o, cv2.BORDER_CONSTANT, value=0)
     np.copyto(out.reshape(gy + 1, gx + 1, c, s, s), padded.reshape(gy + 1, s, gx + 1, s, c).transpose(0, 2, 4, 1, 3))

@@ -34,6 +34,7 @@ from reports.manifest import (
     write_manifest,
 )
 from reports.overlay import OverlayWriter, result_annotation
+from reports.prefetch import Prefetcher
 from reports.records import frame_rows
 from reports.tables import FOAS, OVERALL, REMOVED, SCHEMAS, SegmentTables, segment_dir_name
 from reports.video import VideoSource
@@ -244,12 +245,14 @@ def analyze_video(
     }, schedule, params)
     write_manifest(run_dir, record.manifest)
     analyzer = Analyzer(camera, params, schedule)
+    # Decoding and the full-resolution work of each frame run in a background thread, a few frames ahead.
+    frames = Prefetcher((frame, analyzer.prepare(frame.image, position)) for position, frame in enumerate(source))
     unit = {"rot2": "px^2", "yaw": "px"}.get(params.task, "px^m")
     write_s = 0.0
     try:
         with _segment_tables(run_dir, schedule) as tables, _maybe_overlay(run_dir, source, overlay) as ovl:
-            for position, (frame_index, time_s, frame) in enumerate(source):
-                result = analyzer.process(frame, position, time_s, source_frame=frame_index)
+            for (frame_index, time_s, frame), prepared in frames:
+                result = analyzer.process(frame, prepared.position, time_s, source_frame=frame_index, prepared=prepared)
                 t0 = time.perf_counter()
                 foa_rows, overall_row, removed_rows = frame_rows(result)
                 seg = tables[result.segment]
@@ -284,7 +287,7 @@ def analyze_video(
         f"segment {seg.index} has no analyzed frame" for seg in schedule.segments if seg.index not in record.times
     )
     timings = {f"{k}_s": round(v, 4) for k, v in analyzer.timings.items()}
-    timings.update(decode_s=round(source.decode_s, 4), write_s=round(write_s, 4))
+    timings.update(decode_s=round(source.decode_s, 4), decode_wait_s=round(frames.wait_s, 4), write_s=round(write_s, 4))
     record.manifest["input"].update(decode_failures=source.decode_failures, frames_decoded=source.frames_decoded)
     seconds = record.finish(STATUS_COMPLETE, timings=timings)
     n = record.counts["frames_analyzed"]
