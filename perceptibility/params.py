@@ -294,8 +294,8 @@ class AnalysisParams:
     rule : str
         Vertex classification rule (Section IV-A; see :mod:`perceptibility.classify`). The default is
         ``contribution``, not the paper's literal ``paper`` rule: on synthetic dives with ground truth the
-        literal rule removes the vertices *least* likely to leave the field of view (ROC AUC ≈ 0.02 against
-        ≈ 0.98; see the README's evaluation) and lets the outer FOAs drift off the target. ``paper`` stays
+        literal rule removes the vertices *least* likely to leave the field of view (ROC AUC 0.13 against
+        0.87 over 10 dives; see the README's evaluation) and lets the outer FOAs drift off the target. ``paper`` stays
         available.
     task : str
         Task space of the interaction matrix: ``rot2`` (Eq. 3 corrected; the paper's field setting),
