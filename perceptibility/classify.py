@@ -25,7 +25,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from perceptibility.camera import Camera
-from perceptibility.hull import hull_centre, hull_vertices
+from perceptibility.hull import hull_vertices, polygon_centre
 from perceptibility.jacobian import as_points
 from perceptibility.measure import individual_perceptibility, leave_one_out, overall_perceptibility
 
@@ -153,8 +153,8 @@ def classify_vertices(
     points = as_points(points_px)
     individual = individual_perceptibility(points, camera, task, depths)
     overall = overall_perceptibility(points, camera, task, depths)
-    centre = hull_centre(points)
     vertices = hull_vertices(points)
+    centre = polygon_centre(points, vertices)
     if len(vertices) == 0:
         status = STATUS_TOO_FEW_FOAS if len(points) < 3 else STATUS_DEGENERATE_HULL
         none = np.zeros(0, dtype=np.intp)

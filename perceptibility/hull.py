@@ -13,7 +13,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from perceptibility.jacobian import as_points
 
-__all__ = ["COLLINEAR_RTOL", "hull_centre", "hull_vertices"]
+__all__ = ["COLLINEAR_RTOL", "hull_centre", "hull_vertices", "polygon_centre"]
 
 #: Three points are collinear when ``|(a - o) x (b - o)| <= COLLINEAR_RTOL · |a - o| · |b - o|``: points computed on a
 #: line in floating point stay collinear, while any turn visible in pixels is kept.
@@ -71,9 +71,20 @@ def hull_centre(points_px: ArrayLike) -> NDArray[np.float64]:
         collinear); ``(NaN, NaN)`` for no points at all.
     """
     points = as_points(points_px)
+    return polygon_centre(points, hull_vertices(points))
+
+
+def polygon_centre(points: NDArray[np.float64], vertices: NDArray[np.intp]) -> NDArray[np.float64]:
+    """:func:`hull_centre` for hull ``vertices`` already found by :func:`hull_vertices` (spares a second hull).
+
+    Parameters
+    ----------
+    points : (n, 2) ndarray, float, pixels (x, y)
+    vertices : (V,) ndarray, int
+        Indices of the hull vertices in polygon order; empty for a degenerate hull.
+    """
     if len(points) == 0:
         return np.full(2, np.nan)
-    vertices = hull_vertices(points)
     if len(vertices) == 0:
         return points.mean(axis=0)
     # Shoelace centroid relative to one vertex, which keeps the cross products small.
