@@ -25,9 +25,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from perceptibility.camera import Camera
-from perceptibility.hull import hull_vertices, polygon_centre
-from perceptibility.jacobian import as_points
-from perceptibility.measure import individual_perceptibility, leave_one_out, overall_perceptibility
+from perceptibility.hull import hull_vertices_and_centre
+from perceptibility.jacobian import as_points, interaction_matrix
+from perceptibility.measure import individual_from_jacobian, leave_one_out_from_jacobian, overall_from_jacobian
 
 __all__ = [
     "EQUAL_RTOL",
@@ -151,20 +151,22 @@ def classify_vertices(
     if rule not in RULES:
         raise ValueError(f"rule must be one of {RULES}, got {rule!r}")
     points = as_points(points_px)
-    individual = individual_perceptibility(points, camera, task, depths)
-    overall = overall_perceptibility(points, camera, task, depths)
-    vertices = hull_vertices(points)
-    centre = polygon_centre(points, vertices)
+    # One interaction matrix for the individual, overall and leave-one-out perceptibilities (the same numbers as
+    # individual_perceptibility, overall_perceptibility and leave_one_out, which would each build it again).
+    J = interaction_matrix(points, camera, task, depths)
+    individual = individual_from_jacobian(J)
+    overall = overall_from_jacobian(J)
+    vertices, centre = hull_vertices_and_centre(points)
     if len(vertices) == 0:
         status = STATUS_TOO_FEW_FOAS if len(points) < 3 else STATUS_DEGENERATE_HULL
         none = np.zeros(0, dtype=np.intp)
         return Classification(rule, status, none, np.zeros(0), np.nan, none, individual, overall, centre)
-    # Step 2 (fast leave-one-out), step 3 (threshold).
-    without = leave_one_out(points, camera, vertices, task, depths)
+    # Step 2 (fast leave-one-out), step 3 (threshold: the mean, np.mean's sum and division).
+    without = leave_one_out_from_jacobian(J, vertices)
     compared = individual[vertices] if rule == "individual" else without
-    threshold = float(np.mean(compared))
+    threshold = float(compared.sum()) / len(compared)
     tolerance = EQUAL_RTOL * abs(threshold)
-    if np.ptp(compared) <= tolerance:
+    if compared.max() - compared.min() <= tolerance:  # np.ptp
         status, chosen = STATUS_TIED, np.zeros(len(vertices), dtype=bool)
     elif rule == "contribution":
         status, chosen = STATUS_OK, compared < threshold - tolerance

@@ -4,20 +4,32 @@ Andrew's monotone chain on the distinct points. Points on an edge (collinear wit
 relative tolerance ``COLLINEAR_RTOL`` on the sine of the turn angle) are not vertices; of duplicated points only the
 lowest index can be one. Fewer than 3 distinct points, or all of them collinear, have no hull: no vertices, and the
 hull centre falls back to the mean of the points (SPEC §3, degenerate cases).
+
+The chain runs on plain Python floats (it is called on every frame, on about ten points). Its turn test is the
+float64 arithmetic of ``(a - o) x (b - o) > COLLINEAR_RTOL · |a - o| · |b - o|``, with the lengths from numpy's
+``hypot`` (an elementwise libm call, the same for an array as for one pair of floats). ``math.hypot`` would be
+faster but is a different algorithm that differs from it in the last bit now and then, which could flip a
+near-collinear decision.
 """
 
 from __future__ import annotations
+
+from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from perceptibility.jacobian import as_points
 
-__all__ = ["COLLINEAR_RTOL", "hull_centre", "hull_vertices", "polygon_centre"]
+__all__ = ["COLLINEAR_RTOL", "hull_centre", "hull_vertices", "hull_vertices_and_centre", "polygon_centre"]
 
 #: Three points are collinear when ``|(a - o) x (b - o)| <= COLLINEAR_RTOL · |a - o| · |b - o|``: points computed on a
 #: line in floating point stay collinear, while any turn visible in pixels is kept.
 COLLINEAR_RTOL = 1e-9
+
+#: Up to this many points the lengths ``|a - o|`` of all pairs are computed at once (an ``n x n`` matrix); beyond,
+#: each length is computed when the chain needs it.
+_PAIRWISE_MAX = 256
 
 
 def hull_vertices(points_px: ArrayLike) -> NDArray[np.intp]:
@@ -39,22 +51,7 @@ def hull_vertices(points_px: ArrayLike) -> NDArray[np.intp]:
     ValueError
         If ``points_px`` is not ``(n, 2)`` or not finite.
     """
-    points = as_points(points_px)
-    # Sorted by x then y; lexsort is stable, so of duplicates the lowest index comes first and is kept.
-    order = np.lexsort((points[:, 1], points[:, 0]))
-    ordered = points[order]
-    distinct = np.ones(len(order), dtype=bool)
-    distinct[1:] = np.any(ordered[1:] != ordered[:-1], axis=1)
-    order = order[distinct]
-    if len(order) < 3:
-        return np.zeros(0, dtype=np.intp)
-    lower = _chain(points, order)
-    upper = _chain(points, order[::-1])
-    ring = lower[:-1] + upper[:-1]
-    if len(ring) < 3:
-        return np.zeros(0, dtype=np.intp)
-    # The chain turns left in raw (x, y), which is clockwise on screen: reverse it, keeping the start.
-    return np.array([ring[0], *ring[:0:-1]], dtype=np.intp)
+    return _vertices(as_points(points_px))
 
 
 def hull_centre(points_px: ArrayLike) -> NDArray[np.float64]:
@@ -69,9 +66,37 @@ def hull_centre(points_px: ArrayLike) -> NDArray[np.float64]:
     (2,) ndarray, float, pixels (x, y)
         The polygon centroid; the mean of the points when the hull is degenerate (fewer than 3 distinct points, or
         collinear); ``(NaN, NaN)`` for no points at all.
+
+    Raises
+    ------
+    ValueError
+        As :func:`hull_vertices`.
+    """
+    return hull_vertices_and_centre(points_px)[1]
+
+
+def hull_vertices_and_centre(points_px: ArrayLike) -> tuple[NDArray[np.intp], NDArray[np.float64]]:
+    """:func:`hull_vertices` and :func:`hull_centre` together, from one hull.
+
+    Parameters
+    ----------
+    points_px : (n, 2) array_like, pixels (x, y)
+
+    Returns
+    -------
+    vertices : (V,) ndarray, int
+        As :func:`hull_vertices`.
+    centre : (2,) ndarray, float, pixels (x, y)
+        As :func:`hull_centre`.
+
+    Raises
+    ------
+    ValueError
+        As :func:`hull_vertices`.
     """
     points = as_points(points_px)
-    return polygon_centre(points, hull_vertices(points))
+    vertices = _vertices(points)
+    return vertices, polygon_centre(points, vertices)
 
 
 def polygon_centre(points: NDArray[np.float64], vertices: NDArray[np.intp]) -> NDArray[np.float64]:
@@ -82,31 +107,114 @@ def polygon_centre(points: NDArray[np.float64], vertices: NDArray[np.intp]) -> N
     points : (n, 2) ndarray, float, pixels (x, y)
     vertices : (V,) ndarray, int
         Indices of the hull vertices in polygon order; empty for a degenerate hull.
+
+    Returns
+    -------
+    (2,) ndarray, float, pixels (x, y)
+        As :func:`hull_centre`.
     """
     if len(points) == 0:
         return np.full(2, np.nan)
     if len(vertices) == 0:
         return points.mean(axis=0)
-    # Shoelace centroid relative to one vertex, which keeps the cross products small.
-    origin = points[vertices[0]]
-    x, y = (points[vertices] - origin).T
-    x_next, y_next = np.roll(x, -1), np.roll(y, -1)
-    cross = x * y_next - x_next * y
-    centroid = np.array([np.sum((x + x_next) * cross), np.sum((y + y_next) * cross)]) / (3.0 * np.sum(cross))
-    return origin + centroid
+    # Shoelace centroid relative to one vertex, which keeps the cross products small. Elementwise float arithmetic
+    # on Python floats (the same IEEE operations as on float64 arrays), the three sums by numpy's pairwise sum.
+    polygon = points[vertices].tolist()
+    ox, oy = polygon[0]
+    x = [px - ox for px, _ in polygon]
+    y = [py - oy for _, py in polygon]
+    x_next, y_next = x[1:] + x[:1], y[1:] + y[:1]
+    cross = [xi * yn - xn * yi for xi, yi, xn, yn in zip(x, y, x_next, y_next, strict=True)]
+    sum_x = np.array([(xi + xn) * c for xi, xn, c in zip(x, x_next, cross, strict=True)]).sum()
+    sum_y = np.array([(yi + yn) * c for yi, yn, c in zip(y, y_next, cross, strict=True)]).sum()
+    area3 = 3.0 * np.array(cross).sum()  # 3 x (twice the signed area)
+    return np.array([ox + sum_x / area3, oy + sum_y / area3])
 
 
-def _chain(points: NDArray[np.float64], order: NDArray[np.intp]) -> list[int]:
-    """One monotone chain over ``order``: keep only strict left turns (raw ``(x, y)``)."""
+def _vertices(points: NDArray[np.float64]) -> NDArray[np.intp]:
+    """:func:`hull_vertices` of already validated ``(n, 2)`` float points."""
+    x, y = points[:, 0].tolist(), points[:, 1].tolist()
+    # Sorted by x then y, ties by index (a stable sort, as np.lexsort): of duplicates the lowest index comes first
+    # and is kept. Equal floats (0.0 and -0.0 included) are duplicates, as for numpy's comparisons.
+    order = [i for _, _, i in sorted(zip(x, y, range(len(x)), strict=True))]
+    distinct: list[int] = order[:1]
+    for i in order[1:]:
+        last = distinct[-1]
+        if x[i] != x[last] or y[i] != y[last]:
+            distinct.append(i)
+    if len(distinct) < 3:
+        return np.zeros(0, dtype=np.intp)
+    norms = _pair_norms(points) if len(points) <= _PAIRWISE_MAX else _LazyNorms(x, y)
+    lower = _chain(x, y, distinct, norms)
+    upper = _chain(x, y, distinct[::-1], norms)
+    ring = lower[:-1] + upper[:-1]
+    if len(ring) < 3:
+        return np.zeros(0, dtype=np.intp)
+    # The chain turns left in raw (x, y), which is clockwise on screen: reverse it, keeping the start.
+    return np.array([ring[0], *ring[:0:-1]], dtype=np.intp)
+
+
+def _pair_norms(points: NDArray[np.float64]) -> list[list[float]]:
+    """``norms[o][a] = |a - o|`` (pixels) for all pairs of ``points`` ``(n, 2)``, by numpy's hypot."""
+    x, y = points[:, 0], points[:, 1]
+    # Entry [o, a] is (x[a] - x[o], y[a] - y[o]): the same float64 subtractions as the chain's a - o.
+    return np.hypot(x - x[:, None], y - y[:, None]).tolist()
+
+
+class _LazyNorms:
+    """``norms[o][a] = |a - o|`` as :func:`_pair_norms`, each length computed when asked (no ``n x n`` matrix)."""
+
+    __slots__ = ("_x", "_y")
+
+    def __init__(self, x: list[float], y: list[float]) -> None:
+        self._x, self._y = x, y
+
+    def __getitem__(self, o: int) -> _LazyRow:
+        return _LazyRow(self._x, self._y, o)
+
+
+class _LazyRow:
+    """``row[a] = |a - o|`` for one origin ``o``, by numpy's hypot of the two float differences."""
+
+    __slots__ = ("_o", "_x", "_y")
+
+    def __init__(self, x: list[float], y: list[float], o: int) -> None:
+        self._x, self._y, self._o = x, y, o
+
+    def __getitem__(self, a: int) -> float:
+        x, y, o = self._x, self._y, self._o
+        return float(np.hypot(x[a] - x[o], y[a] - y[o]))
+
+
+def _chain(
+    x: list[float], y: list[float], order: Sequence[int], norms: Sequence[Sequence[float]] | _LazyNorms
+) -> list[int]:
+    """One monotone chain over ``order``: keep only strict left turns (raw ``(x, y)``).
+
+    Parameters
+    ----------
+    x, y : list of float, pixels
+        The points.
+    order : sequence of int
+        Indices of the distinct points, sorted (or reverse sorted) by ``(x, y)``.
+    norms : ``norms[o][a]`` = ``|a - o|``, pixels (:func:`_pair_norms` or :class:`_LazyNorms`).
+
+    Returns
+    -------
+    list of int
+        Indices of the chain, in order.
+    """
     chain: list[int] = []
-    for i in order:
-        while len(chain) >= 2 and not _turns_left(points[chain[-2]], points[chain[-1]], points[i]):
+    for b in order:
+        xb, yb = x[b], y[b]
+        while len(chain) >= 2:
+            o, a = chain[-2], chain[-1]
+            xo, yo = x[o], y[o]
+            # Turns left: (a - o) x (b - o) > COLLINEAR_RTOL · |a - o| · |b - o|.
+            cross = (x[a] - xo) * (yb - yo) - (y[a] - yo) * (xb - xo)
+            row = norms[o]
+            if cross > COLLINEAR_RTOL * row[a] * row[b]:
+                break
             chain.pop()
-        chain.append(int(i))
+        chain.append(b)
     return chain
-
-
-def _turns_left(o: NDArray[np.float64], a: NDArray[np.float64], b: NDArray[np.float64]) -> bool:
-    oa, ob = a - o, b - o
-    cross = oa[0] * ob[1] - oa[1] * ob[0]
-    return bool(cross > COLLINEAR_RTOL * np.hypot(*oa) * np.hypot(*ob))

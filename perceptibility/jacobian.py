@@ -72,7 +72,7 @@ def as_points(points_px: ArrayLike) -> NDArray[np.float64]:
         return points.reshape(0, 2)
     if points.ndim != 2 or points.shape[1] != 2:
         raise ValueError(f"points_px must have shape (N, 2), got {points.shape}")
-    if not np.all(np.isfinite(points)):
+    if not np.isfinite(points).all():
         raise ValueError("points_px must be finite, got NaN or infinite coordinates")
     return points
 
@@ -89,7 +89,7 @@ def as_depths(depths: ArrayLike, n: int) -> NDArray[np.float64]:
     if z.shape != (n,):
         raise ValueError(f"depths must have shape ({n},) (one per point), got {z.shape}")
     bad = ~(np.isfinite(z) & (z > 0))
-    if np.any(bad):
+    if bad.any():
         raise ValueError(f"depths must be positive finite metres, got {z[bad][0]!r} at index {int(np.argmax(bad))}")
     return z
 
@@ -145,17 +145,34 @@ def interaction_matrix(
     if depths is None and _NEEDS_DEPTH.intersection(columns):
         raise ValueError(f"task {task!r} needs depths (one positive depth in metres per point), got None")
     x, y = camera.to_normalized(points).T
-    # L column by column, shape (6, 2, n): (u̇, v̇) rows per unit of each velocity component, normalized.
-    L = np.zeros((6, 2, n))
-    xy = x * y
-    L[3] = xy, 1.0 + y * y
-    L[4] = -(1.0 + x * x), -xy
-    L[5] = y, -x
-    if depths is not None:
-        inv_z = 1.0 / as_depths(depths, n)
-        L[0, 0] = L[1, 1] = -inv_z
-        L[2] = x * inv_z, y * inv_z
-    # Rows to pixels: u̇ = fx·ẋ, v̇ = fy·ẏ.
-    L *= np.array([[camera.fx], [camera.fy]])
-    keep = [VELOCITY_COMPONENTS.index(c) for c in columns]
-    return L[keep].transpose(2, 1, 0).reshape(2 * n, len(columns))
+    inv_z = None if depths is None else 1.0 / as_depths(depths, n)
+    # Only the kept columns of L, each as its (ẋ, ẏ) rows per unit of the velocity component (normalized), then
+    # rows to pixels: u̇ = fx·ẋ, v̇ = fy·ẏ. J[2i + r, c] = L[c][r][i] · (fx, fy)[r], rows interleaved point by point.
+    J = np.empty((n, 2, len(columns)))
+    for c, component in enumerate(columns):
+        dx, dy = _normalized_column(component, x, y, inv_z)
+        J[:, 0, c] = dx * camera.fx
+        J[:, 1, c] = dy * camera.fy
+    return J.reshape(2 * n, len(columns))
+
+
+def _normalized_column(
+    component: str, x: NDArray[np.float64], y: NDArray[np.float64], inv_z: NDArray[np.float64] | None
+) -> tuple[NDArray[np.float64] | float, NDArray[np.float64] | float]:
+    """Column ``component`` of the normalized ``L`` (module docstring): ``(ẋ, ẏ)`` per unit velocity, each ``(n,)``.
+
+    ``x, y`` are the normalized coordinates, ``inv_z`` is ``1 / Z`` in 1/metres (None only when no translation
+    column is asked for). A zero entry is returned as the float ``0.0``.
+    """
+    if component == "wx":
+        return x * y, 1.0 + y * y
+    if component == "wy":
+        return -(1.0 + x * x), -(x * y)
+    if component == "wz":
+        return y, -x
+    assert inv_z is not None
+    if component == "vx":
+        return -inv_z, 0.0
+    if component == "vy":
+        return 0.0, -inv_z
+    return x * inv_z, y * inv_z

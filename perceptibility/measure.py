@@ -69,8 +69,11 @@ __all__ = [
     "RANK_RTOL",
     "TIE_RTOL",
     "greedy_select",
+    "individual_from_jacobian",
     "individual_perceptibility",
     "leave_one_out",
+    "leave_one_out_from_jacobian",
+    "overall_from_jacobian",
     "overall_perceptibility",
     "perceptibility",
 ]
@@ -140,15 +143,14 @@ def individual_perceptibility(
     -------
     (n,) ndarray, float
     """
-    J = interaction_matrix(points_px, camera, task, depths)
-    return _omega(_point_blocks(J))
+    return individual_from_jacobian(interaction_matrix(points_px, camera, task, depths))
 
 
 def overall_perceptibility(
     points_px: ArrayLike, camera: Camera, task: str = "rot2", depths: ArrayLike | None = None
 ) -> float:
     """Overall perceptibility: ω of all points stacked (SPEC §3); parameters as :func:`individual_perceptibility`."""
-    return float(_omega(interaction_matrix(points_px, camera, task, depths)))
+    return overall_from_jacobian(interaction_matrix(points_px, camera, task, depths))
 
 
 def leave_one_out(
@@ -183,7 +185,59 @@ def leave_one_out(
         For an index outside ``[0, n)``, an unknown method, or the errors of ``interaction_matrix``.
     """
     _check_method(method)
-    J = interaction_matrix(points_px, camera, task, depths)
+    return leave_one_out_from_jacobian(interaction_matrix(points_px, camera, task, depths), indices, method)
+
+
+# --- the same measures from a stacked Jacobian already built (one interaction matrix for all three) ---------------
+
+
+def individual_from_jacobian(J: NDArray[np.float64]) -> NDArray[np.float64]:
+    """:func:`individual_perceptibility` from the points' stacked interaction matrix.
+
+    Parameters
+    ----------
+    J : (2n, m) ndarray, float
+        From :func:`perceptibility.jacobian.interaction_matrix` (rows interleaved point by point); not validated
+        again.
+
+    Returns
+    -------
+    (n,) ndarray, float
+        ω of each point's 2 x m block, the same numbers as :func:`individual_perceptibility`.
+    """
+    return _omega(_point_blocks(J))
+
+
+def overall_from_jacobian(J: NDArray[np.float64]) -> float:
+    """:func:`overall_perceptibility` from the stacked interaction matrix ``J`` ``(2n, m)`` (not validated again)."""
+    return float(_omega(J))
+
+
+def leave_one_out_from_jacobian(
+    J: NDArray[np.float64], indices: ArrayLike | None = None, method: str = "fast"
+) -> NDArray[np.float64]:
+    """:func:`leave_one_out` from the stacked interaction matrix.
+
+    Parameters
+    ----------
+    J : (2n, m) ndarray, float
+        From :func:`perceptibility.jacobian.interaction_matrix`; not validated again.
+    indices : (p,) array_like of int, optional
+        Points to leave out, one at a time; default all ``n``.
+    method : {"fast", "naive"}
+        As :func:`leave_one_out`.
+
+    Returns
+    -------
+    (p,) ndarray, float
+        ``ω₋ⱼ`` for each ``j`` in ``indices``, the same numbers as :func:`leave_one_out`.
+
+    Raises
+    ------
+    ValueError
+        For an index outside ``[0, n)`` or an unknown method.
+    """
+    _check_method(method)
     idx = _as_indices(indices, len(J) // 2)
     if method == "naive":
         return _loo_naive(J, idx)
@@ -250,7 +304,7 @@ def _omega(J: NDArray[np.float64]) -> NDArray[np.float64]:
     if k == 0 or m == 0:
         return np.zeros(J.shape[:-2])
     s = np.linalg.svd(J, compute_uv=False)
-    return np.where(s[..., -1] > RANK_RTOL * s[..., 0], np.prod(s, axis=-1), 0.0)
+    return np.where(s[..., -1] > RANK_RTOL * s[..., 0], s.prod(axis=-1), 0.0)
 
 
 def _point_blocks(J: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -301,7 +355,7 @@ def _loo_fast(J: NDArray[np.float64], idx: NDArray[np.intp]) -> NDArray[np.float
         # full-row-rank J full row rank, its σ_min / σ_max no smaller: no cancellation guard needed.
         factor = _pair_gram_det(U / s)[idx]
         safe = np.ones(len(idx), dtype=bool)
-    result = np.prod(s) * np.sqrt(np.maximum(factor, 0.0))
+    result = s.prod() * np.sqrt(np.maximum(factor, 0.0))
     if not safe.all():
         result[~safe] = _loo_naive(J, idx[~safe])
     return result
@@ -348,9 +402,9 @@ def _as_indices(indices: ArrayLike | None, n: int) -> NDArray[np.intp]:
     idx = np.asarray(indices)
     if idx.size == 0:
         return np.zeros(0, dtype=np.intp)
-    if idx.ndim != 1 or not np.issubdtype(idx.dtype, np.integer):
+    if idx.ndim != 1 or idx.dtype.kind not in "iu":  # np.integer: signed or unsigned
         raise ValueError(f"indices must be a 1-D array of integers, got dtype {idx.dtype} and shape {idx.shape}")
-    bad = (idx < 0) | (idx >= n)
-    if np.any(bad):
+    if idx.min() < 0 or idx.max() >= n:
+        bad = (idx < 0) | (idx >= n)
         raise ValueError(f"indices must lie in [0, {n}), got {idx[bad][0]}")
-    return idx.astype(np.intp)
+    return idx.astype(np.intp, copy=False)

@@ -10,8 +10,10 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from scipy.spatial import ConvexHull
 
+from perceptibility import hull
 from perceptibility.camera import Camera
 from perceptibility.classify import (
+    EQUAL_RTOL,
     RULES,
     STATUS_DEGENERATE_HULL,
     STATUS_OK,
@@ -20,7 +22,7 @@ from perceptibility.classify import (
     STATUSES,
     classify_vertices,
 )
-from perceptibility.hull import hull_centre, hull_vertices
+from perceptibility.hull import COLLINEAR_RTOL, hull_centre, hull_vertices, hull_vertices_and_centre
 from perceptibility.measure import individual_perceptibility, leave_one_out, overall_perceptibility
 
 CAM = Camera(1280, 720, 640.0)
@@ -137,6 +139,154 @@ def test_hull_rejects_bad_shapes():
         hull_vertices([[1.0, 2.0, 3.0]])
 
 
+# --- the float monotone chain against the original one on numpy scalars ----------------------------------------
+
+
+def reference_hull_vertices(points):
+    """The original implementation (numpy scalars, np.hypot per turn): the float chain must decide exactly as it."""
+    points = np.asarray(points, dtype=float).reshape(-1, 2)
+    order = np.lexsort((points[:, 1], points[:, 0]))
+    ordered = points[order]
+    distinct = np.ones(len(order), dtype=bool)
+    distinct[1:] = np.any(ordered[1:] != ordered[:-1], axis=1)
+    order = order[distinct]
+    if len(order) < 3:
+        return np.zeros(0, dtype=np.intp)
+
+    def chain(order):
+        kept = []
+        for i in order:
+            while len(kept) >= 2:
+                oa, ob = points[kept[-1]] - points[kept[-2]], points[i] - points[kept[-2]]
+                if oa[0] * ob[1] - oa[1] * ob[0] > COLLINEAR_RTOL * np.hypot(*oa) * np.hypot(*ob):
+                    break
+                kept.pop()
+            kept.append(int(i))
+        return kept
+
+    ring = chain(order)[:-1] + chain(order[::-1])[:-1]
+    if len(ring) < 3:
+        return np.zeros(0, dtype=np.intp)
+    return np.array([ring[0], *ring[:0:-1]], dtype=np.intp)
+
+
+def reference_hull_centre(points):
+    """The original shoelace centroid on float64 arrays (np.roll, np.sum)."""
+    points = np.asarray(points, dtype=float).reshape(-1, 2)
+    vertices = reference_hull_vertices(points)
+    if len(points) == 0:
+        return np.full(2, np.nan)
+    if len(vertices) == 0:
+        return points.mean(axis=0)
+    origin = points[vertices[0]]
+    x, y = (points[vertices] - origin).T
+    x_next, y_next = np.roll(x, -1), np.roll(y, -1)
+    cross = x * y_next - x_next * y
+    centroid = np.array([np.sum((x + x_next) * cross), np.sum((y + y_next) * cross)]) / (3.0 * np.sum(cross))
+    return origin + centroid
+
+
+def assert_same_bits(actual, expected):
+    actual, expected = np.asarray(actual), np.asarray(expected)
+    assert actual.shape == expected.shape and actual.dtype == expected.dtype
+    np.testing.assert_array_equal(np.ascontiguousarray(actual).view(np.uint64), expected.view(np.uint64))
+
+
+def near_collinear_sets(seed, count):
+    """Points on random lines, some pushed off by about COLLINEAR_RTOL x the extent: turns at the tolerance."""
+    rng = np.random.default_rng(seed)
+    for _ in range(count):
+        n = int(rng.integers(3, 14))
+        start, direction = rng.uniform(0, 1000, 2), rng.normal(size=2)
+        normal = np.array([-direction[1], direction[0]]) / np.hypot(*direction)
+        t = rng.uniform(-400, 400, n)
+        extent = np.hypot(*direction) * np.ptp(t)
+        # Offsets from 0.3 to 3 times the tolerance on the sine, either side, for about half of the points.
+        offset = rng.choice([0.0, 1.0], n) * rng.choice([-1.0, 1.0], n) * rng.uniform(0.3, 3.0, n)
+        yield start + t[:, None] * direction + (offset * COLLINEAR_RTOL * extent)[:, None] * normal
+
+
+def random_sets(seed, count):
+    rng = np.random.default_rng(seed)
+    for _ in range(count):
+        n = int(rng.integers(0, 16))
+        yield rng.uniform([0, 0], [1279, 719], size=(n, 2))
+        yield rng.integers(0, 6, size=(n, 2)) * 100.0  # duplicates and exactly collinear triples
+        yield rng.integers(0, 3, size=(n, 2)) * np.array([0.1, 0.7])  # rounded, not exact, multiples
+
+
+@pytest.mark.parametrize(
+    "sets",
+    [lambda: random_sets(0, 400), lambda: near_collinear_sets(1, 800)],
+    ids=["random-grid-duplicates", "near-collinear"],
+)
+def test_hull_is_the_reference_chain_exactly(sets):
+    near_vertices = 0
+    for pts in sets():
+        vertices = hull_vertices(pts)
+        np.testing.assert_array_equal(vertices, reference_hull_vertices(pts))
+        assert vertices.dtype == np.intp
+        assert_same_bits(hull_centre(pts), reference_hull_centre(pts))
+        near_vertices += len(vertices)
+    assert near_vertices > 0
+
+
+def test_near_collinear_points_fall_on_both_sides_of_the_tolerance():
+    # The near-collinear sets do test the tolerance: some pushed-off points are vertices, some are not.
+    outcomes = set()
+    for pts in near_collinear_sets(1, 800):
+        outcomes.add(len(hull_vertices(pts)) > 0)
+    assert outcomes == {True, False}
+
+
+def test_hull_keeps_the_lowest_index_of_duplicates_and_treats_signed_zeros_as_equal():
+    pts = np.array([[0.0, 0.0], [-0.0, 1.0], [0.0, 1.0], [-0.0, -0.0], [1.0, 0.0], [1.0, 0.0]])
+    np.testing.assert_array_equal(hull_vertices(pts), reference_hull_vertices(pts))
+    np.testing.assert_array_equal(hull_vertices(pts), [0, 1, 4])
+    assert_same_bits(hull_centre(pts), reference_hull_centre(pts))
+
+
+def test_pair_lengths_are_numpys_hypot_bit_for_bit():
+    # math.hypot differs from numpy's hypot in the last bit for about 0.4% of pairs: the chain uses numpy's.
+    pts = np.random.default_rng(5).uniform(-1000, 1000, size=(60, 2))
+    norms = hull._pair_norms(pts)
+    lazy = hull._LazyNorms(pts[:, 0].tolist(), pts[:, 1].tolist())
+    for o in range(len(pts)):
+        for a in range(len(pts)):
+            expected = np.hypot(*(pts[a] - pts[o]))
+            assert norms[o][a] == expected and lazy[o][a] == expected
+
+
+def test_large_sets_compute_lengths_lazily_with_the_same_hull(monkeypatch):
+    rng = np.random.default_rng(9)
+    angles = np.sort(rng.uniform(0, 2 * np.pi, 400))
+    circle = 300.0 * np.column_stack([np.cos(angles), np.sin(angles)]) + 600.0
+    cloud = rng.uniform(0, 1000, size=(400, 2))
+    for pts in (circle, cloud):
+        assert len(pts) > hull._PAIRWISE_MAX
+        np.testing.assert_array_equal(hull_vertices(pts), reference_hull_vertices(pts))
+        assert_same_bits(hull_centre(pts), reference_hull_centre(pts))
+    monkeypatch.setattr(hull, "_PAIRWISE_MAX", 0)
+    for pts in [*near_collinear_sets(2, 200), circle[:40]]:
+        np.testing.assert_array_equal(hull_vertices(pts), reference_hull_vertices(pts))
+
+
+@pytest.mark.parametrize("n", range(3, 40))
+def test_centre_of_polygons_with_many_vertices_is_the_reference_bit_for_bit(n):
+    # From 8 terms on, numpy's pairwise sum differs from a running sum: the centre must keep numpy's sums.
+    rng = np.random.default_rng(n)
+    angles = np.sort(rng.uniform(0, 2 * np.pi, n))
+    pts = rng.uniform(50, 400) * np.column_stack([np.cos(angles), 0.6 * np.sin(angles)]) + rng.uniform(0, 1000, 2)
+    assert_same_bits(hull_centre(pts), reference_hull_centre(pts))
+
+
+def test_hull_vertices_and_centre_is_both_calls():
+    for pts in random_sets(3, 50):
+        vertices, centre = hull_vertices_and_centre(pts)
+        np.testing.assert_array_equal(vertices, hull_vertices(pts))
+        assert_same_bits(centre, hull_centre(pts))
+
+
 # --- classification ------------------------------------------------------------------------------------------------
 
 
@@ -185,6 +335,44 @@ def test_individual_rule_removes_vertices_with_own_perceptibility_above_the_vert
     assert result.threshold == pytest.approx(own.mean(), rel=1e-15)
     expected = result.vertices[own > result.threshold * (1 + 1e-9)]
     np.testing.assert_array_equal(result.removed, expected)
+
+
+@st.composite
+def any_foas(draw):
+    """Distinct or not: the random FOAs of foas(), or grid points with duplicates, collinear sets and ties."""
+    if draw(st.booleans()):
+        return draw(foas())
+    pts = draw(grid_points) * 150.0 + 100.0
+    return pts, draw(arrays(float, len(pts), elements=st.floats(0.5, 20.0)))
+
+
+@DETERMINISTIC
+@given(dive=any_foas(), task=st.sampled_from(["rot2", "yaw", "full6"]), rule=st.sampled_from(RULES))
+def test_classification_is_the_separate_public_calls_bit_for_bit(dive, task, rule):
+    # classify_vertices builds one interaction matrix and one hull; the numbers are those of the separate calls.
+    pts, z = dive
+    result = classify_vertices(pts, CAM, rule, task, z)
+    individual = individual_perceptibility(pts, CAM, task, z)
+    assert_same_bits(result.individual, individual)
+    assert result.overall == overall_perceptibility(pts, CAM, task, z)
+    vertices = hull_vertices(pts)
+    np.testing.assert_array_equal(result.vertices, vertices)
+    assert_same_bits(result.centre, hull_centre(pts))
+    if len(vertices) == 0:
+        assert result.status in (STATUS_TOO_FEW_FOAS, STATUS_DEGENERATE_HULL)
+        return
+    without = leave_one_out(pts, CAM, vertices, task, z)
+    assert_same_bits(result.perceptibility_without, without)
+    compared = individual[vertices] if rule == "individual" else without
+    threshold = float(np.mean(compared))
+    assert result.threshold == threshold
+    tolerance = EQUAL_RTOL * abs(threshold)
+    if np.ptp(compared) <= tolerance:
+        assert result.status == STATUS_TIED and len(result.removed) == 0
+        return
+    chosen = compared < threshold - tolerance if rule == "contribution" else compared > threshold + tolerance
+    assert result.status == STATUS_OK
+    np.testing.assert_array_equal(result.removed, vertices[chosen])
 
 
 def test_the_paper_rule_removes_the_inner_vertex_and_contribution_the_outer_ones():

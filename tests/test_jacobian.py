@@ -101,3 +101,44 @@ def test_empty_points_give_an_empty_matrix_with_the_task_columns():
 def test_bad_input_raises_naming_it(points, task, depths, match):
     with pytest.raises(ValueError, match=match):
         interaction_matrix(points, SQUARE, task, depths)
+
+
+def reference_interaction_matrix(points_px, camera, task, depths=None):
+    """The original construction: all six columns of L, then the task's columns (what the faster build must match)."""
+    columns = TASKS[task]
+    points = np.asarray(points_px, dtype=float).reshape(-1, 2)
+    n = len(points)
+    x, y = camera.to_normalized(points).T
+    L = np.zeros((6, 2, n))
+    xy = x * y
+    L[3] = xy, 1.0 + y * y
+    L[4] = -(1.0 + x * x), -xy
+    L[5] = y, -x
+    if depths is not None:
+        inv_z = 1.0 / np.asarray(depths, dtype=float)
+        L[0, 0] = L[1, 1] = -inv_z
+        L[2] = x * inv_z, y * inv_z
+    L *= np.array([[camera.fx], [camera.fy]])
+    keep = [VELOCITY_COMPONENTS.index(c) for c in columns]
+    return L[keep].transpose(2, 1, 0).reshape(2 * n, len(columns))
+
+
+def assert_same_bits(actual, expected):
+    actual, expected = np.asarray(actual), np.asarray(expected)
+    assert actual.shape == expected.shape and actual.dtype == expected.dtype
+    np.testing.assert_array_equal(np.ascontiguousarray(actual).view(np.uint64), expected.view(np.uint64))
+
+
+@pytest.mark.parametrize("camera", [SQUARE, SKEWED], ids=["square", "skewed"])
+@pytest.mark.parametrize("task", sorted(TASKS))
+@pytest.mark.parametrize("n", [0, 1, 2, 5, 13])
+def test_interaction_matrix_is_the_reference_construction_bit_for_bit(camera, task, n):
+    rng = np.random.default_rng(n)
+    pts = rng.uniform([0, 0], [camera.width - 1, camera.height - 1], size=(n, 2))
+    if n:
+        pts[0] = camera.centre  # x = y = 0: the signs of the zero entries (e.g. -x = -0.0) must match too
+    depths = rng.uniform(0.5, 20.0, n)
+    expected = reference_interaction_matrix(pts, camera, task, depths)
+    assert_same_bits(interaction_matrix(pts, camera, task, depths), expected)
+    if task != "full6":
+        assert_same_bits(interaction_matrix(pts, camera, task), reference_interaction_matrix(pts, camera, task))

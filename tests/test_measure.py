@@ -10,8 +10,11 @@ from perceptibility.camera import Camera
 from perceptibility.jacobian import interaction_matrix, task_dimension
 from perceptibility.measure import (
     greedy_select,
+    individual_from_jacobian,
     individual_perceptibility,
     leave_one_out,
+    leave_one_out_from_jacobian,
+    overall_from_jacobian,
     overall_perceptibility,
     perceptibility,
 )
@@ -198,6 +201,47 @@ def test_leave_one_out_index_validation():
     with pytest.raises(ValueError, match="method"):
         leave_one_out(pts, CAM, method="quick")
     assert leave_one_out(np.zeros((0, 2)), CAM).shape == (0,)
+    # Any integer dtype is accepted, booleans are not.
+    unsigned = np.array([3, 1], np.uint8)
+    np.testing.assert_array_equal(leave_one_out(pts, CAM, indices=unsigned), leave_one_out(pts, CAM)[[3, 1]])
+    with pytest.raises(ValueError, match="indices"):
+        leave_one_out(pts, CAM, indices=[True, False])
+    with pytest.raises(ValueError, match=r"indices must lie in \[0, 4\), got 7"):
+        leave_one_out(pts, CAM, indices=np.array([1, 7, 2], np.uint16))
+
+
+def assert_same_bits(actual, expected):
+    actual, expected = np.asarray(actual), np.asarray(expected)
+    assert actual.shape == expected.shape and actual.dtype == expected.dtype
+    np.testing.assert_array_equal(np.ascontiguousarray(actual).view(np.uint64), expected.view(np.uint64))
+
+
+@DETERMINISTIC
+@given(
+    dive=dives(max_points=12),
+    task=st.sampled_from(TASK_NAMES),
+    camera=st.sampled_from([CAM, SKEWED]),
+    method=st.sampled_from(["fast", "naive"]),
+)
+def test_measures_from_one_jacobian_are_the_public_functions_bit_for_bit(dive, task, camera, method):
+    # classify_vertices builds the interaction matrix once and takes all three measures from it.
+    pts, z = dive
+    J = interaction_matrix(pts, camera, task, z)
+    assert_same_bits(individual_from_jacobian(J), individual_perceptibility(pts, camera, task, z))
+    overall = overall_from_jacobian(J)
+    assert isinstance(overall, float) and overall == overall_perceptibility(pts, camera, task, z)
+    idx = np.arange(len(pts))[::-2]
+    assert_same_bits(leave_one_out_from_jacobian(J, idx, method), leave_one_out(pts, camera, idx, task, z, method))
+    assert_same_bits(leave_one_out_from_jacobian(J, method=method), leave_one_out(pts, camera, None, task, z, method))
+
+
+def test_leave_one_out_from_jacobian_validates_indices_and_method():
+    pts, z = random_dive(4, seed=0)
+    J = interaction_matrix(pts, CAM, "full6", z)
+    with pytest.raises(ValueError, match="indices"):
+        leave_one_out_from_jacobian(J, [4])
+    with pytest.raises(ValueError, match="method"):
+        leave_one_out_from_jacobian(J, method="quick")
 
 
 # --- greedy selection (Eq. 4) --------------------------------------------------------------------------------------
