@@ -61,6 +61,8 @@ DRIFT_LAG = 10
 STAGES = {
     "decode_s": "decode",
     "prepare_s": "prepare (mask resize, grey, halving)",
+    "attention_ahead_s": "attention, of the frames attended ahead",
+    "superpixels_ahead_s": "superpixels, of the frames attended ahead",
     "decode_wait_s": "waiting for decoded frames",
     "attention_s": "attention (colour, saliency)",
     "superpixels_s": "superpixels (SLIC, descriptors)",
@@ -103,13 +105,13 @@ def measure_klt(video: Path, *, corners: int, redetect: int) -> tuple[int, float
     return frames, time.perf_counter() - start
 
 
-def measure_pgv(video: Path, run_dir: Path) -> tuple[int, float, dict[str, float]]:
-    """Frames, wall seconds and the manifest's stage timings of ``analyze_video`` at default settings."""
+def measure_pgv(video: Path, run_dir: Path) -> tuple[int, float, dict[str, Any]]:
+    """Frames, wall seconds and the manifest's stage timings (with its ``prefetch`` record) of ``analyze_video``."""
     start = time.perf_counter()
     result = analyze_video(video, run_dir, AnalysisParams(), force=True)
     seconds = time.perf_counter() - start
-    timings = json.loads((run_dir / "run.json").read_text())["timings"]
-    return result.frames, seconds, timings
+    manifest = json.loads((run_dir / "run.json").read_text())
+    return result.frames, seconds, {**manifest["timings"], "prefetch": manifest.get("prefetch", {})}
 
 
 def accuracy(run_dir: Path, truth_path: Path) -> dict[str, dict[str, float]]:
@@ -186,22 +188,30 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "pgv_vs_decode": statistics.median(r["pgv_fps"] / r["decode_fps"] for r in rounds),
         "pgv_vs_klt": statistics.median(r["pgv_fps"] / r["klt_fps"] for r in rounds),
         "stages_ms": _stages_ms(rounds[median_round]["timings"], rounds[median_round]["frames"]),
+        "prefetch": rounds[median_round]["timings"]["prefetch"],
         "accuracy": {"dive": dive_accuracy, "sample": sample_accuracy},
     }
 
 
-def _stages_ms(timings: dict[str, float], frames: int) -> dict[str, float]:
-    """Milliseconds per frame of each manifest timing, plus what no stage accounts for and the wall total."""
-    stages = {key: 1e3 * timings[key] / frames for key in STAGES if key in timings}
+def _stages_ms(timings: dict[str, Any], frames: int) -> dict[str, float]:
+    """Milliseconds per frame of each manifest timing, plus what no stage accounts for and the wall total.
+
+    Decode and prepare ran in the background (a thread or the decoding process, see ``reports.run``), and with
+    the decoding process part of attention and superpixels ran there too: ``attention_s`` and ``superpixels_s``
+    here are what ran in the analysis, ``*_ahead_s`` what ran in the decoding process.
+    """
+    seconds = {**timings, **timings.get("prefetch", {})}
+    for stage in ("attention", "superpixels"):  # the manifest's stage times are those of both processes
+        seconds[f"{stage}_s"] -= seconds.get(f"{stage}_ahead_s", 0.0)
+    stages = {key: 1e3 * seconds[key] / frames for key in STAGES if key in seconds}
     total = 1e3 * timings["total_s"] / frames
-    stages["other_s"] = total - sum(v for k, v in stages.items() if k not in _overlapped(stages))
+    stages["other_s"] = total - sum(v for k, v in stages.items() if k not in _BACKGROUND)
     stages["total_s"] = total
     return stages
 
 
-def _overlapped(stages: dict[str, float]) -> set[str]:
-    """The stages that ran in the background thread: with decoding ahead (reports.prefetch), decode and prepare."""
-    return {"decode_s", "prepare_s"} if "decode_wait_s" in stages else set()
+#: Stages that ran beside the analysis (in the decoding thread or process), not in its loop.
+_BACKGROUND = {"decode_s", "prepare_s", "attention_ahead_s", "superpixels_ahead_s"}
 
 
 def _verdict(value: float, target: float) -> str:
@@ -231,9 +241,16 @@ def report(results: dict[str, Any], before: dict[str, Any] | None) -> str:
     if before is not None:
         lines.append(f"before: pgv {before['pgv_fps']:.1f} frames/s, pgv/decode {before['pgv_vs_decode']:.2f}, "
                      f"pgv/KLT {before['pgv_vs_klt']:.2f} (load average {before['load_before']})")
-    names = {**STAGES, "other_s": "other (run set-up, frame loop, commit)", "total_s": "total (wall)"}
-    names.update({key: names[key] + " [background]" for key in _overlapped(results["stages_ms"])})
-    lines += ["", "pgv time per frame by stage, ms (round with the median pgv frames/s):"]
+    names = {
+        **STAGES,
+        "other_s": "other (run set-up, frame loop, commit)",
+        "total_s": "total (wall)",
+    }
+    names.update({key: names[key] + " [background]" for key in _BACKGROUND})
+    prefetch = results.get("prefetch", {})
+    lines += ["", "pgv time per frame by stage, ms (round with the median pgv frames/s; decoding ahead in a "
+              f"{prefetch.get('mode', '?')}, which attended {prefetch.get('frames_attended_ahead', 0)} of the "
+              f"{results['frames']} frames):"]
     lines.append(f"  {'stage':<52} {'after':>7}" + (f" {'before':>7}" if before else ""))
     for key, value in results["stages_ms"].items():
         old = "" if before is None else f" {before['stages_ms'].get(key, math.nan):7.2f}"

@@ -9,8 +9,10 @@ Order of operations within frame ``t``:
 1. the mask box of frame ``t`` (:class:`perceptibility.mask.MaskSchedule`), the mask sub-image downsampled to the
    processing size and the grayscale frame halved to the tracker's size: :meth:`Analyzer.prepare`, the only work
    on the full-resolution frame. It depends on nothing but the frame and its position, so a caller may run it
-   ahead, in the thread that decodes (:mod:`reports.prefetch`), and hand the result to :meth:`Analyzer.process`;
-2. saliency and superpixel candidates in the mask (:mod:`perceptibility.superpixels`, SPEC §4);
+   ahead, where it decodes (:mod:`reports.forked`, :mod:`reports.prefetch`), and hand the result to
+   :meth:`Analyzer.process`;
+2. saliency and superpixel candidates in the mask (:mod:`perceptibility.superpixels`, SPEC §4): also a function of
+   the frame alone, which the caller may run ahead as well (:meth:`Analyzer.attend`);
 3. the tracker matches the FOAs of frame ``t − 1`` (including the replacements made there) to the
    candidates (SPEC §5); lost FOAs drop out;
 4. the convex hull of the matched FOAs is classified (Section IV-A); the frame's rows report these FOAs,
@@ -36,7 +38,7 @@ from perceptibility.hull import hull_centre
 from perceptibility.mask import MaskSchedule
 from perceptibility.params import AnalysisParams
 from perceptibility.servo import PitchServo, YawServo, servo_error
-from perceptibility.superpixels import MaskImage, candidates_from, mask_attention, mask_image
+from perceptibility.superpixels import Candidates, MaskImage, candidates_from, mask_attention, mask_image
 from perceptibility.tracking import FoaTracker, LkImage
 
 __all__ = ["Analyzer", "FrameResult", "PreparedFrame"]
@@ -136,11 +138,15 @@ class PreparedFrame:
         The mask sub-image at processing resolution (:func:`perceptibility.superpixels.mask_image`).
     lk_image : LkImage
         The grayscale frame at the tracker's resolution (:meth:`perceptibility.tracking.FoaTracker.lk_image`).
+    candidates : Candidates or None
+        The frame's candidate points (attention and superpixels, :meth:`Analyzer.attend`) if they were computed
+        ahead too; None leaves them to :meth:`Analyzer.process`.
     """
 
     position: int
     mask: MaskImage
     lk_image: LkImage
+    candidates: Candidates | None = None
 
 
 _STAGES = ("prepare", "attention", "superpixels", "tracking", "classification", "servo")
@@ -205,13 +211,34 @@ class Analyzer:
         self.timings["prepare"] += time.perf_counter() - t0
         return prepared
 
-    def process(self, frame_bgr: NDArray[np.uint8], position: int, time_s: float, *,
+    def attend(self, prepared: PreparedFrame) -> PreparedFrame:
+        """``prepared`` with its candidate points: attention and superpixels (module docstring, step 2).
+
+        Like :meth:`prepare`, it reads only the frame's own data and the parameters, so the caller may run it
+        ahead, in another thread or process; the result is the same wherever it runs. Its time is counted under
+        ``timings["attention"]`` and ``timings["superpixels"]``.
+        """
+        if prepared.candidates is not None:
+            return prepared
+        return PreparedFrame(prepared.position, prepared.mask, prepared.lk_image, self._candidates(prepared.mask))
+
+    def _candidates(self, mask: MaskImage) -> Candidates:
+        t0 = time.perf_counter()
+        attention = mask_attention(mask, attention_params=self.params.attention)
+        t1 = time.perf_counter()
+        candidates = candidates_from(attention, superpixel_params=self.params.superpixels)
+        self.timings["attention"] += t1 - t0
+        self.timings["superpixels"] += time.perf_counter() - t1
+        return candidates
+
+    def process(self, frame_bgr: NDArray[np.uint8] | None, position: int, time_s: float, *,
                 source_frame: int | None = None, prepared: PreparedFrame | None = None) -> FrameResult:
         """Analyze one frame.
 
         Parameters
         ----------
-        frame_bgr : (H, W, 3) ndarray, uint8, BGR
+        frame_bgr : (H, W, 3) ndarray, uint8, BGR, or None
+            The frame; unused (and may be None) when ``prepared`` is given.
         position : int
             0-based position of the frame among the analyzed frames (indexes the mask schedule).
         time_s : float
@@ -227,16 +254,15 @@ class Analyzer:
             If ``prepared`` is of another position, or as :meth:`prepare`.
         """
         if prepared is None:
+            if frame_bgr is None:
+                raise ValueError("process needs the frame or its prepared form")
             prepared = self.prepare(frame_bgr, position)
         elif prepared.position != position:
             raise ValueError(f"prepared frame is of position {prepared.position}, not {position}")
-        t0 = time.perf_counter()
         cam = self.camera
         segment = self.schedule.segment_of(position)
         scale = self.schedule.scale_at(position)
-        attention = mask_attention(prepared.mask, attention_params=self.params.attention)
-        ta = time.perf_counter()
-        candidates = candidates_from(attention, superpixel_params=self.params.superpixels)
+        candidates = prepared.candidates if prepared.candidates is not None else self._candidates(prepared.mask)
         t1 = time.perf_counter()
         foas = self.tracker.update(candidates, gray=prepared.lk_image)
         t2 = time.perf_counter()
@@ -276,8 +302,6 @@ class Analyzer:
             self._frames_unclassified += 1
         t5 = time.perf_counter()
 
-        self.timings["attention"] += ta - t0
-        self.timings["superpixels"] += t1 - ta
         self.timings["tracking"] += (t2 - t1) + (t5 - t4)
         self.timings["classification"] += t3 - t2
         self.timings["servo"] += t4 - t3

@@ -10,9 +10,11 @@ or ``interrupted``; the exception is re-raised for the command line to report.
 from __future__ import annotations
 
 import contextlib
+import os
 import shutil
+import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -20,9 +22,10 @@ from typing import Any
 from perceptibility.camera import Camera
 from perceptibility.mask import MaskSchedule
 from perceptibility.params import AnalysisParams
-from perceptibility.pipeline import Analyzer
+from perceptibility.pipeline import Analyzer, PreparedFrame
 from pgv import __version__
 from pgv.errors import InputError, Interrupted, PgvError
+from reports.forked import ForkPrefetcher, fork_available
 from reports.manifest import (
     MANIFEST_NAME,
     STATUS_COMPLETE,
@@ -196,6 +199,7 @@ def analyze_video(
     force: bool = False,
     overlay: bool = False,
     on_progress: Callable[[int, int], None] | None = None,
+    prefetch: str = "auto",
 ) -> RunResult:
     """Run the whole method on ``video`` and write ``run_dir`` (SPEC §8).
 
@@ -213,6 +217,13 @@ def analyze_video(
         Also write ``RUN/overlay.mp4`` (every analyzed frame annotated like Fig. 5).
     on_progress : callable, optional
         Called as ``on_progress(frames_done, frames_expected)``.
+    prefetch : {"auto", "process", "thread"}
+        Where decoding and each frame's full-resolution work (:meth:`Analyzer.prepare`) run, a few frames ahead of
+        the analysis: ``"process"`` a forked child, which also takes on the frames' attention while the analysis
+        lags behind it (:mod:`reports.forked`), ``"thread"`` a background thread
+        (:mod:`reports.prefetch`); ``"auto"`` the process where ``fork`` is available and this process runs no
+        other thread. The overlay needs the full
+        frames in this process, so it always uses the thread. The results are the same either way.
 
     Raises
     ------
@@ -221,6 +232,8 @@ def analyze_video(
     Interrupted
         SIGINT/SIGTERM during the run (the manifest then says ``interrupted``).
     """
+    if prefetch not in _PREFETCH:
+        raise ValueError(f"prefetch must be one of {', '.join(_PREFETCH)}, got {prefetch!r}")
     try:
         source = VideoSource(video, start=params.start, end=params.end, stride=params.stride)
     except ValueError as exc:
@@ -245,13 +258,12 @@ def analyze_video(
     }, schedule, params)
     write_manifest(run_dir, record.manifest)
     analyzer = Analyzer(camera, params, schedule)
-    # Decoding and the full-resolution work of each frame run in a background thread, a few frames ahead.
-    frames = Prefetcher((frame, analyzer.prepare(frame.image, position)) for position, frame in enumerate(source))
+    frames = _frames_ahead(source, analyzer, prefetch="thread" if overlay else prefetch)
     unit = {"rot2": "px^2", "yaw": "px"}.get(params.task, "px^m")
     write_s = 0.0
     try:
         with _segment_tables(run_dir, schedule) as tables, _maybe_overlay(run_dir, source, overlay) as ovl:
-            for (frame_index, time_s, frame), prepared in frames:
+            for frame_index, time_s, frame, prepared in frames:
                 result = analyzer.process(frame, prepared.position, time_s, source_frame=frame_index, prepared=prepared)
                 t0 = time.perf_counter()
                 foa_rows, overall_row, removed_rows = frame_rows(result)
@@ -281,6 +293,19 @@ def analyze_video(
     except Exception as exc:
         record.finish(STATUS_FAILED, error=repr(exc))
         raise
+    prefetch_record: dict[str, Any] = {"mode": "thread", "frames_attended_ahead": 0}
+    if isinstance(frames, ForkPrefetcher):  # the child decoded and prepared: its counts are the run's
+        counters, child_timings, attended = frames.summary
+        source.restore_counters(counters)
+        analyzer.timings["prepare"] = child_timings["prepare"]
+        for stage in ("attention", "superpixels"):  # the frames the child attended, with those attended here
+            analyzer.timings[stage] += child_timings[stage]
+        prefetch_record = {
+            "mode": "process",
+            "frames_attended_ahead": attended,
+            **{f"{stage}_ahead_s": round(child_timings[stage], 4) for stage in ("attention", "superpixels")},
+        }
+    record.manifest["prefetch"] = prefetch_record
     record.warnings.extend(source.warnings())
     record.warnings.extend(analyzer.warnings())
     record.warnings.extend(
@@ -293,6 +318,61 @@ def analyze_video(
     n = record.counts["frames_analyzed"]
     return RunResult(str(video), str(run_dir), STATUS_COMPLETE, n, seconds, n / seconds if seconds > 0 else 0.0,
                      list(record.warnings))
+
+
+_PREFETCH = ("auto", "process", "thread")
+#: Prepared frames waiting for the analysis from which the decoding process also computes the candidates.
+ATTEND_AHEAD_LEAD = 2
+#: Frames as the run loop takes them: ``(frame index, time_s, full frame or None, prepared frame)``.
+_Ahead = tuple[int, float, Any, PreparedFrame]
+
+
+def decoder_threads() -> int:
+    """FFmpeg threads of the decoding process: all the CPUs this process may use but one, left to the analysis.
+
+    On 2 CPUs that is 1: a second decoding thread would only take the analysis's CPU, and FFmpeg's frame threads
+    cost ~30% more CPU per frame than decoding in one (720p MPEG-4: 2.2 against 1.7 ms).
+    """
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        cpus = os.cpu_count() or 1
+    return max(1, cpus - 1)
+
+
+def _frames_ahead(source: VideoSource, analyzer: Analyzer, *, prefetch: str) -> Iterable[_Ahead]:
+    """Decode and prepare the frames ahead of the analysis (see :func:`analyze_video`'s ``prefetch``).
+
+    In a child process only the prepared frame crosses the pipe (the full frame stays None), and the work is
+    balanced between the two processes: when at least ``ATTEND_AHEAD_LEAD`` prepared frames are already waiting for
+    the analysis, the child also computes the next frame's candidates (:meth:`Analyzer.attend`), which the analysis
+    would otherwise compute itself. The CSVs are the same either way, since attention depends only on the frame.
+    The child's decode counters, stage times and number of frames attended come back as the prefetcher's
+    ``summary``.
+    """
+    # A fork while other threads run (a threaded Dask worker, an embedding application) could copy a lock one of
+    # them holds into the child, so "auto" forks only a single-threaded process.
+    alone = threading.active_count() == 1
+    if prefetch == "thread" or not fork_available() or (prefetch == "auto" and not alone):
+        return Prefetcher(
+            (f.index, f.time_s, f.image, analyzer.prepare(f.image, position)) for position, f in enumerate(source)
+        )
+
+    def produce() -> Iterator[_Ahead]:
+        source.decoder_threads = decoder_threads()
+        for position, f in enumerate(source):
+            prepared = analyzer.prepare(f.image, position)
+            if frames.lead() >= ATTEND_AHEAD_LEAD:  # the analysis is the slower side: take its attention on
+                prepared = analyzer.attend(prepared)
+                attended[0] += 1
+            yield f.index, f.time_s, None, prepared
+
+    def finish() -> tuple[dict[str, Any], dict[str, float], int]:
+        return source.counters(), dict(analyzer.timings), attended[0]
+
+    attended = [0]
+    frames: ForkPrefetcher[_Ahead] = ForkPrefetcher(produce, finish=finish)
+    return frames
 
 
 @contextlib.contextmanager

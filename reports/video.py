@@ -21,7 +21,7 @@ from collections.abc import Iterator
 from contextlib import ExitStack
 from pathlib import Path
 from types import TracebackType
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import cv2
 import numpy as np
@@ -36,6 +36,8 @@ __all__ = ["FOURCC", "VideoFrame", "VideoSource", "VideoWriter"]
 FOURCC = "mp4v"
 #: Consecutive failed reads after which a stream counts as ended (a few corrupt frames are skipped and counted).
 MAX_CONSECUTIVE_FAILURES = 8
+# What VideoSource.__iter__ counts (VideoSource.counters).
+_COUNTERS = ("decode_failures", "frames_decoded", "decode_s", "_timestamp_fallbacks", "_reached_end")
 
 # OpenCV reads FFmpeg's level when it first loads it, so this must run before any capture opens; -8 is AV_LOG_QUIET.
 os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
@@ -72,8 +74,9 @@ def _missing_bytes(path: Path) -> int:
     return max(0, pos - size)
 
 
-def _open_capture(path: Path) -> cv2.VideoCapture:
-    cap = cv2.VideoCapture(str(path), cv2.CAP_FFMPEG)
+def _open_capture(path: Path, threads: int | None = None) -> cv2.VideoCapture:
+    options = [] if threads is None else [cv2.CAP_PROP_N_THREADS, int(threads)]
+    cap = cv2.VideoCapture(str(path), cv2.CAP_FFMPEG, options)
     if not cap.isOpened():
         cap.release()
         missing = _missing_bytes(path)
@@ -134,6 +137,8 @@ class VideoSource:
         Bytes missing from the end of a truncated MP4/MOV file (0 if it is whole, or not MP4/MOV).
     decode_s : float
         Time spent decoding during the last iteration, seconds.
+    decoder_threads : int or None
+        Threads FFmpeg decodes with in the next iteration; None (the default) lets OpenCV choose (one per CPU).
     """
 
     def __init__(
@@ -171,6 +176,7 @@ class VideoSource:
         self.decode_failures = 0
         self.frames_decoded = 0
         self.decode_s = 0.0
+        self.decoder_threads: int | None = None
         self._timestamp_fallbacks = 0
         self._reached_end = False
 
@@ -206,12 +212,21 @@ class VideoSource:
             out.append(f"{self.path}: the container reports {self.frame_count} frames, {self.frames_decoded} decoded")
         return out
 
+    def counters(self) -> dict[str, Any]:
+        """What the last iteration counted, to carry it across processes (:meth:`restore_counters`)."""
+        return {name: getattr(self, name) for name in _COUNTERS}
+
+    def restore_counters(self, counters: dict[str, Any]) -> None:
+        """Take the counters of an iteration made elsewhere (e.g. in a :class:`reports.forked.ForkPrefetcher`)."""
+        for name in _COUNTERS:
+            setattr(self, name, counters[name])
+
     def __iter__(self) -> Iterator[VideoFrame]:
         """Decode the stream and yield the selected frames as :class:`VideoFrame` ``(index, time_s, image)``."""
         self.decode_failures = self.frames_decoded = self._timestamp_fallbacks = 0
         self.decode_s = 0.0
         self._reached_end = False
-        cap = _open_capture(self.path)
+        cap = _open_capture(self.path, self.decoder_threads)
         try:
             failures, last_ms = 0, -math.inf
             while self.end is None or self.frames_decoded < self.end:

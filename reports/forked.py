@@ -1,0 +1,289 @@
+"""Decode ahead in a forked process: the frames' full-resolution work on the second core, without the GIL (SPEC §12).
+
+:class:`reports.prefetch.Prefetcher` decodes in a thread. OpenCV releases the GIL while it decodes, but the
+analysis is many small numpy calls that hold it, so the two threads wait on each other and both slow down.
+:class:`ForkPrefetcher` runs the producer in a child process made with ``fork()`` instead: the child starts
+instantly with the parent's state (the open video's path, the analyzer's parameters and mask schedule), decodes
+and prepares each frame, and sends the small result down a pipe. Only what the analysis needs crosses it (for
+pgv a 128-pixel mask image and a 320-pixel grayscale frame, ~85 kB a frame at 720p), never the full frame.
+
+Protocol: every message is a 9-byte header (kind, payload length) and a pickled payload: an item, the end of the
+stream with the value of ``finish()`` in the child (counters the parent cannot see otherwise), or an exception
+raised by the producer. The pipe is the bounded queue: when it is full (``pipe_bytes``, a few frames), the
+child blocks, so memory stays flat however long the video is.
+
+Stopping: when the consumer stops early (``break``, an exception, Ctrl-C) the child is killed and reaped; the
+child ignores SIGINT (Ctrl-C reaches the whole process group, and the parent decides), and a child whose parent
+has gone gets a broken pipe at its next write and exits. A child that dies without ending the stream (killed,
+out of memory, a crash in a decoder) is reported as a :class:`ChildProcessError` in the consumer, never a hang.
+
+:func:`fork_available` says whether this works here: Linux or another POSIX system with ``os.fork``. On other
+systems pgv falls back to the thread.
+"""
+
+from __future__ import annotations
+
+import mmap
+import os
+import pickle
+import select
+import signal
+import struct
+import sys
+import time
+import traceback
+import warnings
+from collections.abc import Callable, Iterable, Iterator
+from typing import Any, Generic, TypeVar
+
+__all__ = ["DEFAULT_PIPE_BYTES", "ForkPrefetcher", "fork_available"]
+
+T = TypeVar("T")
+
+#: Pipe capacity asked for (Linux ``F_SETPIPE_SZ``; capped by ``/proc/sys/fs/pipe-max-size``): ~6 prepared 720p frames.
+DEFAULT_PIPE_BYTES = 1 << 19
+_HEADER = struct.Struct("!BQ")
+_COUNT = struct.Struct("=q")
+_ITEM, _END, _FAILURE = 1, 2, 3
+# How long a reaped child may take to exit after the end of its stream, seconds, before it is killed.
+_EXIT_GRACE_S = 5.0
+#: A child that sends nothing for this long is taken for stuck (no frame takes a minute to decode), seconds.
+DEFAULT_STALL_S = 120.0
+_F_SETPIPE_SZ = 1031  # fcntl.F_SETPIPE_SZ (Linux), not exported by the fcntl module before Python 3.10 on all builds
+
+
+def fork_available() -> bool:
+    """Whether :class:`ForkPrefetcher` can run here (a POSIX ``os.fork``)."""
+    return hasattr(os, "fork") and sys.platform != "darwin"  # macOS: fork without exec is unsafe with its frameworks
+
+
+class ForkPrefetcher(Generic[T]):
+    """Iterate ``produce()`` in a forked child process, a pipe's worth of items ahead of the consumer.
+
+    Parameters
+    ----------
+    produce : callable
+        Called in the child, once per iteration; returns the iterable to send. Items must be picklable.
+    finish : callable, optional
+        Called in the child after the last item; its (picklable) value becomes :attr:`summary` in the parent.
+    pipe_bytes : int
+        Capacity asked for the pipe, bytes: how far ahead the child may run.
+    stall_s : float
+        Seconds without a message after which the child is taken for stuck: it is killed and the consumer gets a
+        :class:`ChildProcessError` (a deadlock must not hang a batch over an archive).
+
+    Attributes
+    ----------
+    wait_s : float
+        Time the consumer spent waiting for items during the last iteration, seconds.
+    summary : object
+        ``finish()`` of the last complete iteration (None before one, or without ``finish``).
+    child_pid : int or None
+        The child of the iteration in progress.
+
+    Examples
+    --------
+    >>> source = VideoSource("dive.mp4")  # doctest: +SKIP
+    >>> frames = ForkPrefetcher(lambda: ((i, t, prepare(img)) for i, t, img in source),
+    ...                         finish=lambda: source.decode_s)
+    >>> for index, time_s, prepared in frames:  # doctest: +SKIP
+    ...     ...
+    >>> frames.summary  # the child's decode time  # doctest: +SKIP
+    """
+
+    def __init__(
+        self,
+        produce: Callable[[], Iterable[T]],
+        *,
+        finish: Callable[[], Any] | None = None,
+        pipe_bytes: int = DEFAULT_PIPE_BYTES,
+        stall_s: float = DEFAULT_STALL_S,
+    ) -> None:
+        if isinstance(pipe_bytes, bool) or not isinstance(pipe_bytes, int) or pipe_bytes < 1:
+            raise ValueError(f"pipe_bytes must be a positive integer, got {pipe_bytes!r}")
+        self.produce = produce
+        self.finish = finish
+        self.pipe_bytes = pipe_bytes
+        self.stall_s = float(stall_s)
+        self.wait_s = 0.0
+        self.summary: Any = None
+        self.child_pid: int | None = None
+        self._taken: mmap.mmap | None = None  # items the consumer has taken, shared with the child
+        self._sent = 0  # items the child has sent (in the child)
+
+    def lead(self) -> int:
+        """In the child, during ``produce()``: items sent that the consumer has not taken yet (0 elsewhere).
+
+        A producer can use it to balance the work: with items waiting, the consumer is the slower side, and the
+        producer may take on work the consumer would otherwise do (pgv's run computes a frame's attention in the
+        child then). The count is read without a lock: it may be one item stale, which is harmless for that.
+        """
+        if self._taken is None or self.child_pid != 0:
+            return 0
+        return self._sent - _COUNT.unpack_from(self._taken)[0]
+
+    def __iter__(self) -> Iterator[T]:
+        """Yield the items of ``produce()`` in order, made ahead in a child process."""
+        self.wait_s = 0.0
+        self._taken, self._sent, taken = mmap.mmap(-1, _COUNT.size), 0, 0
+        read_fd, write_fd = os.pipe()
+        _grow_pipe(write_fd, self.pipe_bytes)
+        with warnings.catch_warnings():
+            # Python >= 3.12 warns when a process with threads forks. The child touches no lock another thread may
+            # hold: it opens its own decoder, computes, writes to its pipe and leaves with os._exit.
+            warnings.simplefilter("ignore", DeprecationWarning)
+            pid = os.fork()
+        if pid == 0:  # the child never returns from here
+            self.child_pid = 0
+            os.close(read_fd)
+            self._child(write_fd)
+        os.close(write_fd)
+        self.child_pid = pid
+        ended = False
+        try:
+            with os.fdopen(read_fd, "rb", buffering=0) as pipe:
+                while True:
+                    t0 = time.perf_counter()
+                    message = _receive(pipe.fileno(), self.stall_s)
+                    self.wait_s += time.perf_counter() - t0
+                    if message is None:
+                        status = _reap(pid, grace_s=_EXIT_GRACE_S)
+                        ended = True
+                        raise ChildProcessError(f"the decoding process ended unexpectedly ({_describe(status)})")
+                    kind, payload = message
+                    if kind == _ITEM:
+                        taken += 1
+                        _COUNT.pack_into(self._taken, 0, taken)
+                        yield pickle.loads(payload)
+                    elif kind == _END:
+                        self.summary = pickle.loads(payload)
+                        _reap(pid, grace_s=_EXIT_GRACE_S)
+                        ended = True
+                        return
+                    else:
+                        _reap(pid, grace_s=_EXIT_GRACE_S)
+                        ended = True
+                        raise pickle.loads(payload)
+        finally:
+            if not ended:  # stopped early: the child's work is not wanted
+                _kill(pid)
+            self.child_pid = None
+            self._taken.close()
+            self._taken = None
+
+    def _child(self, fd: int) -> None:
+        """The child: send every item, then the end (or the failure), and leave with ``os._exit``."""
+        code = 0
+        try:
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+            signal.signal(signal.SIGTERM, signal.SIG_DFL)
+            try:
+                for item in self.produce():
+                    _send(fd, _ITEM, pickle.dumps(item, protocol=pickle.HIGHEST_PROTOCOL))
+                    self._sent += 1
+                summary = None if self.finish is None else self.finish()
+                _send(fd, _END, pickle.dumps(summary, protocol=pickle.HIGHEST_PROTOCOL))
+            except BrokenPipeError:
+                code = 0  # the consumer has gone
+            except BaseException as exc:  # carried to the consumer, with the child's traceback as a note
+                _send(fd, _FAILURE, _pickled_exception(exc))
+        except BrokenPipeError:
+            code = 0
+        except BaseException:
+            code = 1
+        finally:
+            os._exit(code)
+
+
+def _pickled_exception(exc: BaseException) -> bytes:
+    """``exc`` pickled with the child's traceback as a note; a RuntimeError of its text if it does not pickle."""
+    note = "in the decoding process:\n" + "".join(traceback.format_exception(exc)).rstrip()
+    try:
+        exc.add_note(note)
+        payload = pickle.dumps(exc, protocol=pickle.HIGHEST_PROTOCOL)
+        pickle.loads(payload)
+        return payload
+    except Exception:
+        stand_in = RuntimeError(f"{type(exc).__name__}: {exc}")
+        stand_in.add_note(note)
+        return pickle.dumps(stand_in, protocol=pickle.HIGHEST_PROTOCOL)
+
+
+def _grow_pipe(fd: int, size: int) -> None:
+    """Ask for a pipe of ``size`` bytes (Linux); the default capacity elsewhere, or if refused."""
+    try:
+        import fcntl
+
+        fcntl.fcntl(fd, getattr(fcntl, "F_SETPIPE_SZ", _F_SETPIPE_SZ), size)
+    except (ImportError, OSError):
+        pass
+
+
+def _send(fd: int, kind: int, payload: bytes) -> None:
+    """Write one message, all of it (a write to a pipe may be partial)."""
+    view = memoryview(_HEADER.pack(kind, len(payload)) + payload)
+    while view:
+        view = view[os.write(fd, view):]
+
+
+def _receive(fd: int, stall_s: float) -> tuple[int, bytearray] | None:
+    """Read one message; None at the end of the pipe (the child has gone without ending the stream).
+
+    Raises
+    ------
+    ChildProcessError
+        If no byte arrives for ``stall_s`` seconds.
+    """
+    header = _read_exactly(fd, _HEADER.size, stall_s)
+    if header is None:
+        return None
+    kind, size = _HEADER.unpack(header)
+    payload = _read_exactly(fd, size, stall_s)
+    return None if payload is None else (kind, payload)
+
+
+def _read_exactly(fd: int, size: int, stall_s: float) -> bytearray | None:
+    """``size`` bytes from ``fd``; None at its end."""
+    out = bytearray()
+    while len(out) < size:
+        ready, _, _ = select.select([fd], [], [], stall_s)
+        if not ready:
+            raise ChildProcessError(f"the decoding process sent nothing for {stall_s:g} s; it was stopped")
+        chunk = os.read(fd, min(size - len(out), 1 << 20))
+        if not chunk:
+            return None
+        out += chunk
+    return out
+
+
+def _reap(pid: int, *, grace_s: float) -> int:
+    """Wait for the child to exit (killing it after ``grace_s``); its wait status."""
+    deadline = time.monotonic() + grace_s
+    while True:
+        done, status = os.waitpid(pid, os.WNOHANG)
+        if done:
+            return status
+        if time.monotonic() > deadline:
+            _kill(pid)
+            return -signal.SIGKILL
+        time.sleep(0.001)
+
+
+def _kill(pid: int) -> None:
+    """Kill and reap the child (it may have exited already)."""
+    try:
+        os.kill(pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+    try:
+        os.waitpid(pid, 0)
+    except ChildProcessError:
+        pass
+
+
+def _describe(status: int) -> str:
+    if status < 0:
+        return f"killed by signal {-status}"
+    if os.WIFSIGNALED(status):
+        return f"killed by signal {os.WTERMSIG(status)}"
+    return f"exit status {os.waitstatus_to_exitcode(status)}"

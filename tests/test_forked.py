@@ -1,0 +1,192 @@
+"""Decoding ahead in a forked process (reports.forked, reports.run's prefetch): order, summary, errors, stopping,
+a child that dies, the work balance, and the same run either way."""
+
+import contextlib
+import json
+import os
+import signal
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from perceptibility.params import AnalysisParams
+from pgv.errors import InputError
+from reports.forked import ForkPrefetcher, fork_available
+from reports.run import analyze_video
+
+SAMPLE_VIDEO = Path(__file__).resolve().parents[1] / "sample_data" / "reef_approach.mp4"
+
+pytestmark = pytest.mark.skipif(not fork_available(), reason="needs os.fork")
+
+
+def _exists(pid):
+    """Whether ``pid`` is a process (a zombie counts: it was not reaped)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return True
+
+
+def test_items_arrive_in_order_with_the_childs_summary_and_the_child_is_reaped():
+    state = {"pid": None}
+
+    def produce():
+        state["pid"] = os.getpid()
+        return ((i, os.getpid(), np.full(1000, i)) for i in range(200))
+
+    prefetcher = ForkPrefetcher(produce, finish=lambda: {"pid": os.getpid(), "n": 200})
+    got = list(prefetcher)
+    assert [i for i, _, _ in got] == list(range(200))
+    assert all(np.array_equal(a, np.full(1000, i)) for i, _, a in got)
+    child = got[0][1]
+    assert child != os.getpid() and {pid for _, pid, _ in got} == {child}
+    assert prefetcher.summary == {"pid": child, "n": 200}
+    assert state["pid"] is None  # produce ran in the child only
+    assert not _exists(child)
+    assert prefetcher.child_pid is None and prefetcher.wait_s >= 0
+
+
+def test_it_can_be_iterated_again():
+    prefetcher = ForkPrefetcher(lambda: range(5), finish=lambda: "done")
+    assert list(prefetcher) == list(prefetcher) == [0, 1, 2, 3, 4]
+    assert prefetcher.summary == "done"
+
+
+def test_an_error_in_the_child_reaches_the_consumer_after_the_good_items_with_the_childs_traceback():
+    def produce():
+        for i in range(10):
+            if i == 6:
+                raise InputError("frame 6 is corrupt")
+            yield i
+
+    got = []
+    with pytest.raises(InputError, match="frame 6 is corrupt") as caught:
+        for i in ForkPrefetcher(produce):
+            got.append(i)
+    assert got == list(range(6))
+    notes = "\n".join(getattr(caught.value, "__notes__", []))
+    assert "in the decoding process" in notes and "produce" in notes
+
+
+def test_an_exception_that_does_not_pickle_arrives_as_a_runtime_error():
+    class Local(Exception):  # defined in a function: pickle cannot find it by name
+        pass
+
+    def produce():
+        yield 1
+        raise Local("no pickle for me")
+
+    with pytest.raises(RuntimeError, match="Local: no pickle for me"):
+        list(ForkPrefetcher(produce))
+
+
+def test_a_child_that_dies_is_an_error_not_a_hang():
+    def produce():
+        yield 1
+        os._exit(3)
+
+    got = []
+    with pytest.raises(ChildProcessError, match=r"ended unexpectedly.*exit status 3"):
+        for i in ForkPrefetcher(produce):
+            got.append(i)
+    assert got == [1]
+
+
+def test_a_child_killed_by_a_signal_is_reported_as_such():
+    def produce():
+        yield 1
+        os.kill(os.getpid(), signal.SIGKILL)
+        yield 2
+
+    with pytest.raises(ChildProcessError, match="signal 9"):
+        list(ForkPrefetcher(produce))
+
+
+def test_a_child_that_sends_nothing_for_too_long_is_stopped():
+    state = {}
+
+    def produce():
+        yield os.getpid()
+        time.sleep(30)
+        yield 2
+
+    prefetcher = ForkPrefetcher(produce, stall_s=0.3)
+    t0 = time.monotonic()
+    with pytest.raises(ChildProcessError, match=r"sent nothing for 0\.3 s"):
+        for pid in prefetcher:
+            state["pid"] = pid
+    assert time.monotonic() - t0 < 10
+    assert not _exists(state["pid"])
+
+
+@pytest.mark.parametrize("how", ["break", "exception"])
+def test_stopping_early_kills_and_reaps_the_child(how):
+    prefetcher = ForkPrefetcher(lambda: iter(range(10**9)))
+    pid = None
+    with pytest.raises(KeyboardInterrupt) if how == "exception" else contextlib.nullcontext():
+        for i in prefetcher:
+            pid = prefetcher.child_pid
+            if i == 5:
+                if how == "exception":
+                    raise KeyboardInterrupt
+                break
+    assert pid is not None and not _exists(pid)
+
+
+def test_the_child_ignores_ctrl_c_which_the_parent_handles():
+    def produce():
+        os.kill(os.getpid(), signal.SIGINT)  # as a terminal's Ctrl-C reaches the whole process group
+        time.sleep(0.05)
+        yield from range(3)
+
+    assert list(ForkPrefetcher(produce)) == [0, 1, 2]
+
+
+def test_the_pipe_bounds_how_far_ahead_the_child_runs_and_lead_tells_it():
+    item = np.zeros(50_000, np.uint8)  # 50 kB items, a 128 kB pipe: at most a few ahead
+    prefetcher = ForkPrefetcher(lambda: ((prefetcher.lead(), item) for _ in range(40)), pipe_bytes=1 << 17)
+    leads = []
+    for lead, _ in prefetcher:
+        time.sleep(0.005)  # a slow consumer: the child fills the pipe meanwhile
+        leads.append(lead)
+    assert prefetcher.lead() == 0  # outside the child
+    assert max(leads) >= 1  # the child saw the consumer lagging
+    assert max(leads) <= 4  # and could not run further ahead than the pipe holds
+
+
+@pytest.mark.parametrize("pipe_bytes", [0, -1, 2.5, True])
+def test_pipe_bytes_must_be_a_positive_integer(pipe_bytes):
+    with pytest.raises(ValueError, match="pipe_bytes"):
+        ForkPrefetcher(lambda: range(3), pipe_bytes=pipe_bytes)
+
+
+def test_a_run_decoded_in_a_child_process_writes_the_same_files_as_one_decoded_in_a_thread(tmp_path):
+    params = AnalysisParams(end=120)
+    runs = {}
+    for mode in ("process", "thread"):
+        run_dir = tmp_path / mode
+        result = analyze_video(SAMPLE_VIDEO, run_dir, params, prefetch=mode)
+        assert result.status == "complete" and result.frames == 120
+        runs[mode] = run_dir
+    tables = sorted(p.relative_to(runs["process"]) for p in runs["process"].glob("segment_*/*.csv"))
+    assert len(tables) == 9
+    for table in tables:
+        assert (runs["process"] / table).read_bytes() == (runs["thread"] / table).read_bytes(), table
+    manifests = {mode: json.loads((d / "run.json").read_text()) for mode, d in runs.items()}
+    assert manifests["process"]["input"] == manifests["thread"]["input"]
+    assert manifests["process"]["input"]["frames_decoded"] == 120
+    assert manifests["process"]["counts"] == manifests["thread"]["counts"]
+    assert manifests["process"]["warnings"] == manifests["thread"]["warnings"]
+    assert manifests["process"]["prefetch"]["mode"] == "process"
+    assert manifests["thread"]["prefetch"] == {"mode": "thread", "frames_attended_ahead": 0}
+    timings = manifests["process"]["timings"]
+    assert timings["decode_s"] > 0 and timings["prepare_s"] > 0 and timings["attention_s"] > 0
+
+
+def test_an_unknown_prefetch_mode_is_refused_before_the_run_folder_is_touched(tmp_path):
+    with pytest.raises(ValueError, match="prefetch"):
+        analyze_video(SAMPLE_VIDEO, tmp_path / "run", AnalysisParams(end=5), prefetch="gpu")
+    assert not (tmp_path / "run").exists()
