@@ -12,10 +12,15 @@ stream with the value of ``finish()`` in the child (counters the parent cannot s
 raised by the producer. The pipe is the bounded queue: when it is full (``pipe_bytes``, a few frames), the
 child blocks, so memory stays flat however long the video is.
 
+Fork safety: the child runs only the producer, in the thread that forked, and leaves with ``os._exit``. OpenCV's
+thread pool does not survive a fork (a child that reconfigures the pool it copied deadlocks), so the child is made
+with OpenCV set to one thread, which it never changes.
+
 Stopping: when the consumer stops early (``break``, an exception, Ctrl-C) the child is killed and reaped; the
 child ignores SIGINT (Ctrl-C reaches the whole process group, and the parent decides), and a child whose parent
 has gone gets a broken pipe at its next write and exits. A child that dies without ending the stream (killed,
-out of memory, a crash in a decoder) is reported as a :class:`ChildProcessError` in the consumer, never a hang.
+out of memory, a crash in a decoder), or that sends nothing for ``stall_s`` seconds (a deadlock), is reported as a
+:class:`DecodingProcessLost` in the consumer, never a hang.
 
 :func:`fork_available` says whether this works here: Linux or another POSIX system with ``os.fork``. On other
 systems pgv falls back to the thread.
@@ -36,7 +41,9 @@ import warnings
 from collections.abc import Callable, Iterable, Iterator
 from typing import Any, Generic, TypeVar
 
-__all__ = ["DEFAULT_PIPE_BYTES", "ForkPrefetcher", "fork_available"]
+import cv2
+
+__all__ = ["DEFAULT_PIPE_BYTES", "DEFAULT_STALL_S", "DecodingProcessLost", "ForkPrefetcher", "fork_available"]
 
 T = TypeVar("T")
 
@@ -48,7 +55,14 @@ _ITEM, _END, _FAILURE = 1, 2, 3
 # How long a reaped child may take to exit after the end of its stream, seconds, before it is killed.
 _EXIT_GRACE_S = 5.0
 #: A child that sends nothing for this long is taken for stuck (no frame takes a minute to decode), seconds.
-DEFAULT_STALL_S = 120.0
+DEFAULT_STALL_S = 60.0
+#: OpenCV threads in the child. It is set in the parent just before the fork (and restored there just after), so the
+#: child never touches a thread pool copied from the parent, and on a busy machine one thread is cheaper.
+CHILD_CV_THREADS = 1
+
+
+class DecodingProcessLost(ChildProcessError):
+    """The child died without ending its stream, or sent nothing for ``stall_s`` seconds (it was then killed)."""
 _F_SETPIPE_SZ = 1031  # fcntl.F_SETPIPE_SZ (Linux), not exported by the fcntl module before Python 3.10 on all builds
 
 
@@ -70,7 +84,7 @@ class ForkPrefetcher(Generic[T]):
         Capacity asked for the pipe, bytes: how far ahead the child may run.
     stall_s : float
         Seconds without a message after which the child is taken for stuck: it is killed and the consumer gets a
-        :class:`ChildProcessError` (a deadlock must not hang a batch over an archive).
+        :class:`DecodingProcessLost` (a deadlock must not hang a batch over an archive).
 
     Attributes
     ----------
@@ -128,11 +142,17 @@ class ForkPrefetcher(Generic[T]):
         self._taken, self._sent, taken = mmap.mmap(-1, _COUNT.size), 0, 0
         read_fd, write_fd = os.pipe()
         _grow_pipe(write_fd, self.pipe_bytes)
-        with warnings.catch_warnings():
-            # Python >= 3.12 warns when a process with threads forks. The child touches no lock another thread may
-            # hold: it opens its own decoder, computes, writes to its pipe and leaves with os._exit.
-            warnings.simplefilter("ignore", DeprecationWarning)
-            pid = os.fork()
+        threads = cv2.getNumThreads()
+        cv2.setNumThreads(CHILD_CV_THREADS)
+        try:
+            with warnings.catch_warnings():
+                # Python >= 3.12 warns when a process with threads forks. The child touches no lock another thread
+                # may hold: it opens its own decoder, computes, writes to its pipe and leaves with os._exit.
+                warnings.simplefilter("ignore", DeprecationWarning)
+                pid = os.fork()
+        finally:
+            if pid != 0:
+                cv2.setNumThreads(threads)
         if pid == 0:  # the child never returns from here
             self.child_pid = 0
             os.close(read_fd)
@@ -149,7 +169,7 @@ class ForkPrefetcher(Generic[T]):
                     if message is None:
                         status = _reap(pid, grace_s=_EXIT_GRACE_S)
                         ended = True
-                        raise ChildProcessError(f"the decoding process ended unexpectedly ({_describe(status)})")
+                        raise DecodingProcessLost(f"the decoding process ended unexpectedly ({_describe(status)})")
                     kind, payload = message
                     if kind == _ITEM:
                         taken += 1
@@ -231,7 +251,7 @@ def _receive(fd: int, stall_s: float) -> tuple[int, bytearray] | None:
 
     Raises
     ------
-    ChildProcessError
+    DecodingProcessLost
         If no byte arrives for ``stall_s`` seconds.
     """
     header = _read_exactly(fd, _HEADER.size, stall_s)
@@ -248,7 +268,7 @@ def _read_exactly(fd: int, size: int, stall_s: float) -> bytearray | None:
     while len(out) < size:
         ready, _, _ = select.select([fd], [], [], stall_s)
         if not ready:
-            raise ChildProcessError(f"the decoding process sent nothing for {stall_s:g} s; it was stopped")
+            raise DecodingProcessLost(f"the decoding process sent nothing for {stall_s:g} s; it was stopped")
         chunk = os.read(fd, min(size - len(out), 1 << 20))
         if not chunk:
             return None

@@ -19,13 +19,15 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+import cv2
+
 from perceptibility.camera import Camera
 from perceptibility.mask import MaskSchedule
 from perceptibility.params import AnalysisParams
 from perceptibility.pipeline import Analyzer, PreparedFrame
 from pgv import __version__
 from pgv.errors import InputError, Interrupted, PgvError
-from reports.forked import ForkPrefetcher, fork_available
+from reports.forked import DecodingProcessLost, ForkPrefetcher, fork_available
 from reports.manifest import (
     MANIFEST_NAME,
     STATUS_COMPLETE,
@@ -203,6 +205,9 @@ def analyze_video(
 ) -> RunResult:
     """Run the whole method on ``video`` and write ``run_dir`` (SPEC §8).
 
+    If the decoding process is lost (it died, or stalled: :class:`reports.forked.DecodingProcessLost`), the run is
+    redone from the start with decoding in a thread, and the manifest's warnings say so.
+
     Parameters
     ----------
     video : Path
@@ -235,6 +240,27 @@ def analyze_video(
     if prefetch not in _PREFETCH:
         raise ValueError(f"prefetch must be one of {', '.join(_PREFETCH)}, got {prefetch!r}")
     try:
+        return _analyze(video, run_dir, params, force=force, overlay=overlay, on_progress=on_progress,
+                        prefetch=prefetch, notes=[])
+    except DecodingProcessLost as exc:
+        note = f"{exc}; the run was redone with decoding in a thread"
+        return _analyze(video, run_dir, params, force=True, overlay=overlay, on_progress=on_progress,
+                        prefetch="thread", notes=[note])
+
+
+def _analyze(
+    video: Path,
+    run_dir: Path,
+    params: AnalysisParams,
+    *,
+    force: bool,
+    overlay: bool,
+    on_progress: Callable[[int, int], None] | None,
+    prefetch: str,
+    notes: list[str],
+) -> RunResult:
+    """:func:`analyze_video` with one way of decoding ahead; ``notes`` go first in the manifest's warnings."""
+    try:
         source = VideoSource(video, start=params.start, end=params.end, stride=params.stride)
     except ValueError as exc:
         raise InputError(f"{video}: {exc}") from None
@@ -262,7 +288,11 @@ def analyze_video(
     unit = {"rot2": "px^2", "yaw": "px"}.get(params.task, "px^m")
     write_s = 0.0
     try:
-        with _segment_tables(run_dir, schedule) as tables, _maybe_overlay(run_dir, source, overlay) as ovl:
+        with (
+            _segment_tables(run_dir, schedule) as tables,
+            _maybe_overlay(run_dir, source, overlay) as ovl,
+            _opencv_threads(1 if isinstance(frames, ForkPrefetcher) else None),
+        ):
             for frame_index, time_s, frame, prepared in frames:
                 result = analyzer.process(frame, prepared.position, time_s, source_frame=frame_index, prepared=prepared)
                 t0 = time.perf_counter()
@@ -287,6 +317,9 @@ def analyze_video(
     except PgvError as exc:
         record.finish(STATUS_FAILED, error=str(exc))
         raise
+    except DecodingProcessLost as exc:  # analyze_video redoes the run in a thread
+        record.finish(STATUS_FAILED, error=str(exc))
+        raise
     except OSError as exc:  # the only files written here are the run folder's (a full disk, a lost mount)
         record.finish(STATUS_FAILED, error=str(exc))
         raise InputError(f"cannot write to output folder {run_dir}: {exc.strerror or exc}") from None
@@ -306,6 +339,7 @@ def analyze_video(
             **{f"{stage}_ahead_s": round(child_timings[stage], 4) for stage in ("attention", "superpixels")},
         }
     record.manifest["prefetch"] = prefetch_record
+    record.warnings.extend(notes)
     record.warnings.extend(source.warnings())
     record.warnings.extend(analyzer.warnings())
     record.warnings.extend(
@@ -373,6 +407,23 @@ def _frames_ahead(source: VideoSource, analyzer: Analyzer, *, prefetch: str) -> 
     attended = [0]
     frames: ForkPrefetcher[_Ahead] = ForkPrefetcher(produce, finish=finish)
     return frames
+
+
+@contextlib.contextmanager
+def _opencv_threads(n: int | None) -> Iterator[None]:
+    """OpenCV's thread count set to ``n`` within the block (None: unchanged).
+
+    While a decoding process keeps the other CPU busy, OpenCV's parallel loops in the analysis only add overhead.
+    """
+    if n is None:
+        yield
+        return
+    previous = cv2.getNumThreads()
+    cv2.setNumThreads(n)
+    try:
+        yield
+    finally:
+        cv2.setNumThreads(previous)
 
 
 @contextlib.contextmanager

@@ -12,8 +12,9 @@ import numpy as np
 import pytest
 
 from perceptibility.params import AnalysisParams
+from perceptibility.pipeline import Analyzer
 from pgv.errors import InputError
-from reports.forked import ForkPrefetcher, fork_available
+from reports.forked import DecodingProcessLost, ForkPrefetcher, fork_available
 from reports.run import analyze_video
 
 SAMPLE_VIDEO = Path(__file__).resolve().parents[1] / "sample_data" / "reef_approach.mp4"
@@ -89,7 +90,7 @@ def test_a_child_that_dies_is_an_error_not_a_hang():
         os._exit(3)
 
     got = []
-    with pytest.raises(ChildProcessError, match=r"ended unexpectedly.*exit status 3"):
+    with pytest.raises(DecodingProcessLost, match=r"ended unexpectedly.*exit status 3"):
         for i in ForkPrefetcher(produce):
             got.append(i)
     assert got == [1]
@@ -101,7 +102,7 @@ def test_a_child_killed_by_a_signal_is_reported_as_such():
         os.kill(os.getpid(), signal.SIGKILL)
         yield 2
 
-    with pytest.raises(ChildProcessError, match="signal 9"):
+    with pytest.raises(DecodingProcessLost, match="signal 9"):
         list(ForkPrefetcher(produce))
 
 
@@ -115,7 +116,7 @@ def test_a_child_that_sends_nothing_for_too_long_is_stopped():
 
     prefetcher = ForkPrefetcher(produce, stall_s=0.3)
     t0 = time.monotonic()
-    with pytest.raises(ChildProcessError, match=r"sent nothing for 0\.3 s"):
+    with pytest.raises(DecodingProcessLost, match=r"sent nothing for 0\.3 s"):
         for pid in prefetcher:
             state["pid"] = pid
     assert time.monotonic() - t0 < 10
@@ -190,3 +191,25 @@ def test_an_unknown_prefetch_mode_is_refused_before_the_run_folder_is_touched(tm
     with pytest.raises(ValueError, match="prefetch"):
         analyze_video(SAMPLE_VIDEO, tmp_path / "run", AnalysisParams(end=5), prefetch="gpu")
     assert not (tmp_path / "run").exists()
+
+
+def test_a_run_whose_decoding_process_dies_is_redone_in_a_thread_with_a_warning(tmp_path, monkeypatch):
+    parent = os.getpid()
+    prepare = Analyzer.prepare
+
+    def dies_in_the_child(self, frame_bgr, position):
+        if os.getpid() != parent and position == 30:
+            os._exit(7)
+        return prepare(self, frame_bgr, position)
+
+    params = AnalysisParams(end=60)
+    reference = analyze_video(SAMPLE_VIDEO, tmp_path / "reference", params, prefetch="thread")
+    monkeypatch.setattr(Analyzer, "prepare", dies_in_the_child)
+    result = analyze_video(SAMPLE_VIDEO, tmp_path / "run", params, prefetch="process")
+    assert result.status == "complete" and result.frames == reference.frames == 60
+    assert any("decoding process ended unexpectedly (exit status 7)" in w and "redone" in w for w in result.warnings)
+    manifest = json.loads((tmp_path / "run" / "run.json").read_text())
+    assert manifest["status"] == "complete" and manifest["prefetch"]["mode"] == "thread"
+    assert manifest["warnings"] == result.warnings
+    for table in sorted((tmp_path / "reference").glob("segment_*/*.csv")):
+        assert (tmp_path / "run" / table.relative_to(tmp_path / "reference")).read_bytes() == table.read_bytes()
