@@ -118,7 +118,8 @@ class VideoSource:
     ``index / fps``. A read that fails before the container's frame count is reached is retried; failed reads
     followed by a decoded frame were frames skipped, counted in :attr:`decode_failures`. After
     ``MAX_CONSECUTIVE_FAILURES`` failures in a row the stream counts as ended: a truncated file shows up as fewer
-    frames decoded than the container reports, and in :meth:`warnings`. Indices count the frames read from the stream.
+    frames decoded than the container reports, and in :meth:`warnings`. Indices count the frames of the stream, a
+    skipped one included: the frames after it keep their numbers (``index ≈ time_s · fps`` at a constant rate).
 
     Attributes
     ----------
@@ -228,20 +229,24 @@ class VideoSource:
         self._reached_end = False
         cap = _open_capture(self.path, self.decoder_threads)
         try:
-            failures, last_ms = 0, -math.inf
-            while self.end is None or self.frames_decoded < self.end:
+            # ``index`` counts the frames of the stream: those decoded and those whose read failed before a later
+            # frame decoded (skipped), so a skipped frame keeps its place and the frames after it their numbers.
+            failures, skipped, last_ms = 0, 0, -math.inf
+            while self.end is None or self.frames_decoded + skipped < self.end:
                 t0 = time.perf_counter()
                 grabbed = cap.grab()
                 self.decode_s += time.perf_counter() - t0
                 if not grabbed:
-                    if self.frames_decoded < self.frame_count and failures < MAX_CONSECUTIVE_FAILURES:
+                    read = self.frames_decoded + skipped + failures
+                    if read < self.frame_count and failures < MAX_CONSECUTIVE_FAILURES:
                         failures += 1
                         continue
                     self._reached_end = True
                     return
                 self.decode_failures += failures
+                skipped += failures
                 failures = 0
-                index = self.frames_decoded
+                index = self.frames_decoded + skipped
                 self.frames_decoded += 1
                 if index < self.start or (index - self.start) % self.stride:
                     continue

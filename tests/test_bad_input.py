@@ -240,6 +240,11 @@ def test_corrupt_frames_mid_stream_are_skipped_and_counted(corpus, tmp_path, cap
     assert f"{video}: the container reports {CLIP_FRAMES} frames, {CLIP_FRAMES - 2} decoded" in manifest["warnings"]
     times = [float(r["time_s"]) for r in overall_rows(run)]
     assert times == sorted(times) and len(set(times)) == len(times)
+    # A skipped frame keeps its number: the frames after it are numbered as their timestamps say.
+    fps = manifest["input"]["fps"]
+    frames = [int(r["frame"]) for r in overall_rows(run)]
+    assert frames == [round(t * fps) for t in times]
+    assert len(set(range(CLIP_FRAMES)) - set(frames)) == 2
 
 
 def test_one_frame(corpus, tmp_path, capfd):
