@@ -9,7 +9,9 @@ falls on all three alike:
   ``goodFeaturesToTrack`` (``--corners`` corners, quality 0.01, spacing 10 px) every ``--redetect`` frames and
   ``calcOpticalFlowPyrLK`` (OpenCV's defaults: 21 × 21 window, 3 pyramid levels) every frame;
 * **pgv**: :func:`reports.run.analyze_video` at default settings into a temporary run folder, which is all that
-  ``pgv analyze`` does after start-up: claim the folder, hash the input, decode, analyze, write and commit.
+  ``pgv analyze`` does after start-up: claim the folder, hash the input, decode, analyze, write and commit. By
+  default it decodes in a forked child process (:mod:`reports.forked`), which also attends to the frames while the
+  analysis lags behind it; the per-stage table shows both processes' stages, the child's marked ``[background]``.
 
 It prints each one's frames/s (median over the rounds), the ratios pgv/decode and pgv/KLT (median of the
 per-round ratios, each round's three measurements being seconds apart) against the SPEC §12 targets, where pgv's

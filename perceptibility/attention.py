@@ -29,9 +29,13 @@ visibility conditions", Journal of Sensors, 2016.
 
 from __future__ import annotations
 
+import threading
+from collections.abc import Callable, Hashable
+from functools import lru_cache
+
 import cv2
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import DTypeLike, NDArray
 
 from perceptibility.colour import bgr_to_lab, check_bgr_image, stretch_lab
 from perceptibility.params import AttentionParams
@@ -45,6 +49,11 @@ _AFTER = np.array([[0, 0, 0], [0, 0, 1], [1, 1, 1]], np.uint8)
 # on an otherwise flat frame gives ~0.5.
 _NO_CONTRAST = 1e-3
 
+# Work arrays of the per-frame computations (:func:`_scratch`), one cache per thread.
+_LOCAL = threading.local()
+# Beyond this many work arrays in one thread (many image sizes), the cache starts over.
+_MAX_SCRATCH = 64
+
 __all__ = [
     "downsample",
     "lab_for_attention",
@@ -53,6 +62,49 @@ __all__ = [
     "saliency_from_lab",
     "saliency_map",
 ]
+
+
+def _scratch(
+    name: Hashable,
+    shape: tuple[int, ...],
+    dtype: DTypeLike = np.float32,
+    init: Callable[[NDArray], object] | None = None,
+) -> NDArray:
+    """A work array of this thread, reused by every call with the same ``name``, ``shape`` and ``dtype``.
+
+    Internal to :mod:`perceptibility` (attention, superpixels): at processing resolution a temporary above
+    glibc's 128 KiB mmap threshold is a fresh mapping whose pages fault in on every frame, as costly as the
+    arithmetic on it. The content is whatever the last user left, except what ``init`` (called once, on the new
+    array) sets and no user overwrites: a caller may keep constant parts there (a border, a template) and rewrite
+    only the rest. Never return a work array, or a view of one: the next call of the same size would overwrite
+    it. One cache per thread, so concurrent analyses (the threads of a Dask worker) never share an array.
+
+    Parameters
+    ----------
+    name : hashable
+        Which work array of the caller (unique per module and purpose).
+    shape : tuple of int
+    dtype : numpy dtype, default float32
+    init : callable, optional
+        ``init(array)`` fills the constant parts of a new array (default: left uninitialized).
+
+    Returns
+    -------
+    ndarray of ``shape`` and ``dtype``, C-contiguous
+    """
+    arrays = getattr(_LOCAL, "arrays", None)
+    if arrays is None:
+        arrays = _LOCAL.arrays = {}
+    key = (name, shape, dtype)
+    array = arrays.get(key)
+    if array is None:
+        if len(arrays) >= _MAX_SCRATCH:
+            arrays.clear()
+        array = np.empty(shape, dtype)
+        if init is not None:
+            init(array)
+        arrays[key] = array
+    return array
 
 
 def processing_size(width: int, height: int, *, long_side: int, multiple: int = 1) -> tuple[int, int]:
@@ -141,6 +193,23 @@ def _map_stack(n: int, h: int, w: int, channels: int = 1) -> NDArray[np.float32]
     return stack
 
 
+@lru_cache(maxsize=16)
+def _channel_weights(intensity: float, yellow_blue: float, red_cyan: float) -> NDArray[np.float32]:
+    """Weights of the (l, α, β) conspicuity maps in the saliency map, normalized to sum 1, ``(3, 1, 1)`` float32.
+
+    Read-only: cached per setting.
+    """
+    weights = np.array([intensity, yellow_blue, red_cyan])
+    weights = (weights / weights.sum()).astype(np.float32).reshape(3, 1, 1)
+    weights.setflags(write=False)
+    return weights
+
+
+def _zero_first(terms: NDArray[np.float32]) -> None:
+    """Set up a new ``(4, h, w)`` stack of the saliency sum: a zero map, then the three weighted conspicuity maps."""
+    terms[0] = 0.0
+
+
 def _normalization_factors(stack: NDArray[np.float32], h: int, *, peak_threshold: float) -> NDArray[np.float32]:
     """N(·)'s factor ``(1 − m̄ / M)²`` of every map of a single-channel :func:`_map_stack`, shape ``(n,)``.
 
@@ -154,11 +223,15 @@ def _normalization_factors(stack: NDArray[np.float32], h: int, *, peak_threshold
     maps = stack[:, :h]
     peak = maps.max(axis=(1, 2)).astype(np.float64)
     is_max = is_max.reshape(stack.shape)[:, :h] & (maps > (peak_threshold * peak)[:, None, None])
-    count = is_max.sum(axis=(1, 2))
-    total = np.where(is_max, maps, 0.0).sum(axis=(1, 2), dtype=np.float64)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        factor = (1.0 - (total - peak) / (count - 1) / peak) ** 2
-    return np.where((peak > 0.0) & (count > 1), factor, 1.0).astype(np.float32)
+    count = is_max.sum(axis=(1, 2)).tolist()
+    total = np.where(is_max, maps, 0.0).sum(axis=(1, 2), dtype=np.float64).tolist()
+    # (1 − m̄ / M)² of each map in Python floats: on these few values, the same IEEE double operations as numpy's
+    # (the integer count converted exactly, the square a product), without a dozen tiny array calls.
+    factors = []
+    for top, c, t in zip(peak.tolist(), count, total, strict=True):
+        f = 1.0 - (t - top) / (c - 1) / top if top > 0.0 and c > 1 else 1.0
+        factors.append(f * f)
+    return np.array(factors, np.float32)
 
 
 def saliency_from_lab(lab: NDArray[np.float32], *, params: AttentionParams) -> NDArray[np.float32]:
@@ -196,7 +269,11 @@ def saliency_from_lab(lab: NDArray[np.float32], *, params: AttentionParams) -> N
     for k, (centre_level, surround_level) in enumerate(pairs):
         centre = pyramid[centre_level]
         surround = cv2.resize(pyramid[surround_level], (centre.shape[1], centre.shape[0]))
-        cv2.resize(cv2.absdiff(centre, surround), (sum_w, sum_h), dst=features[k, :sum_h], interpolation=cv2.INTER_AREA)
+        if centre.shape[:2] == (sum_h, sum_w):  # cv2.resize to the same size is a copy: skip it
+            cv2.absdiff(centre, surround, dst=features[k, :sum_h])
+        else:
+            difference = cv2.absdiff(centre, surround)
+            cv2.resize(difference, (sum_w, sum_h), dst=features[k, :sum_h], interpolation=cv2.INTER_AREA)
     # Channel-planar from here on, (pair, channel, y, x): numpy reduces slowly over a trailing axis of 3.
     planes = np.ascontiguousarray(features.transpose(0, 3, 1, 2)).reshape(-1, sum_h + 1, sum_w)
     factors = _normalization_factors(planes, sum_h, peak_threshold=params.peak_threshold)
@@ -204,15 +281,17 @@ def saliency_from_lab(lab: NDArray[np.float32], *, params: AttentionParams) -> N
     conspicuity = _map_stack(3, sum_h, sum_w)
     conspicuity[:, :sum_h] = weighted.reshape(len(pairs), 3, sum_h, sum_w).sum(axis=0)
     factors = _normalization_factors(conspicuity, sum_h, peak_threshold=params.peak_threshold)
-    weights = np.array([params.weight_intensity, params.weight_yellow_blue, params.weight_red_cyan])
-    combined = np.zeros((sum_h, sum_w), np.float32)
-    for plane, factor, weight in zip(conspicuity[:, :sum_h], factors, weights / weights.sum(), strict=True):
-        combined += plane * factor * np.float32(weight)
-    saliency = cv2.resize(combined, (w, h), interpolation=cv2.INTER_LINEAR).reshape(h, w)
+    # Σ_c N(conspicuity_c) · weight_c, as 0 + t_l + t_α + t_β in this order: numpy's sum over the outer axis of
+    # (zero map, t_l, t_α, t_β) adds exactly so (a work array of this thread keeps the zero map).
+    terms = _scratch("attention.terms", (4, sum_h, sum_w), init=_zero_first)
+    np.multiply(conspicuity[:, :sum_h], factors[:, None, None], out=terms[1:])
+    weights = _channel_weights(params.weight_intensity, params.weight_yellow_blue, params.weight_red_cyan)
+    np.multiply(terms[1:], weights, out=terms[1:])
+    saliency = cv2.resize(terms.sum(axis=0), (w, h), interpolation=cv2.INTER_LINEAR).reshape(h, w)
     peak = float(saliency.max())
     if peak <= _NO_CONTRAST:
         return np.zeros((h, w), np.float32)
-    return np.clip(saliency / peak, 0.0, 1.0)
+    return np.clip(np.divide(saliency, peak, out=saliency), 0.0, 1.0, out=saliency)
 
 
 def saliency_map(image_bgr: NDArray[np.uint8], *, params: AttentionParams | None = None) -> NDArray[np.float32]:

@@ -37,6 +37,8 @@ _LMS_TO_LAB = (
 
 # Percentiles are estimated on at most this many pixels (a regular subsample): robust and ~25× cheaper.
 _STRETCH_SAMPLES = 2048
+# Diagonal of the 3 x 4 affine matrix of the stretch.
+_DIAGONAL = (np.arange(3), np.arange(3))
 
 
 def check_bgr_image(image_bgr: NDArray[np.uint8]) -> None:
@@ -71,8 +73,9 @@ def bgr_to_lab(image_bgr: NDArray[np.uint8]) -> NDArray[np.float32]:
     Reinhard, Ashikhmin, Gooch & Shirley, "Color transfer between images", IEEE CG&A 21(5), 2001, Eqs. 4–6.
     """
     check_bgr_image(image_bgr)
-    lms = cv2.transform(image_bgr.astype(np.float32), _BGR_TO_LMS)
-    np.log10(lms + 1.0, out=lms)
+    values = image_bgr.astype(np.float32)
+    lms = cv2.transform(values, _BGR_TO_LMS)
+    np.log10(np.add(lms, 1.0, out=values), out=lms)  # LMS + 1 into the spent input: one temporary fewer
     return cv2.transform(lms, _LMS_TO_LAB)
 
 
@@ -112,10 +115,15 @@ def stretch_lab(
     pixels = lab.reshape(-1, 3)
     if pixels.shape[0] == 0:
         return lab.copy()
-    sample = np.sort(pixels[:: max(1, pixels.shape[0] // _STRETCH_SAMPLES)], axis=0)
-    last = sample.shape[0] - 1
-    lo, mid, hi = (sample[round(q / 100 * last)] for q in (low_percentile, 50.0, high_percentile))
+    # The sample channel-planar, each row sorted on its own: the same sort of the same values as sorting the
+    # interleaved sample along its axis 0 (so the same order statistics, bit for bit), ~2.5x cheaper.
+    sample = np.ascontiguousarray(pixels[:: max(1, pixels.shape[0] // _STRETCH_SAMPLES)].T)
+    sample.sort(axis=1)
+    last = sample.shape[1] - 1
+    lo, mid, hi = (sample[:, round(q / 100 * last)] for q in (low_percentile, 50.0, high_percentile))
     scale = 1.0 / np.maximum(hi - lo, min_range)
     # One affine cv2.transform: numpy broadcasting over a length-3 last axis is ~20x slower.
-    affine = np.column_stack([np.diag(scale), -mid * scale]).astype(np.float32)
+    affine = np.zeros((3, 4), np.float32)
+    affine[_DIAGONAL] = scale  # cast as .astype(np.float32) would
+    affine[:, 3] = -mid * scale
     return cv2.transform(lab, affine).reshape(lab.shape)

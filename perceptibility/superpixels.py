@@ -30,7 +30,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from perceptibility.attention import downsample, lab_for_attention, processing_size, saliency_from_lab
+from perceptibility.attention import _scratch, downsample, lab_for_attention, processing_size, saliency_from_lab
 from perceptibility.colour import check_bgr_image
 from perceptibility.params import AttentionParams, SuperpixelParams
 
@@ -193,7 +193,8 @@ def candidates_from(attention: MaskAttention, *, superpixel_params: SuperpixelPa
     keep, means = keep[order], means[order]
     # Processing pixel centres -> full frame: the resize maps the ROI's extent onto the processing image's.
     scale_x, scale_y = (x1 - x0) / lab.shape[1], (y1 - y0) / lab.shape[0]
-    xy = np.column_stack([x0 - 0.5 + (means[:, _X] + 0.5) * scale_x, y0 - 0.5 + (means[:, _Y] + 0.5) * scale_y])
+    # x0 − 0.5 + (x + 0.5) · scale_x, and the same for y, both columns at once.
+    xy = (means[:, _X : _Y + 1] + 0.5) * np.array([scale_x, scale_y]) + np.array([x0 - 0.5, y0 - 0.5])
     candidates = Candidates(
         xy=xy,
         colour=means[:, _LAB].astype(np.float32),
@@ -328,6 +329,29 @@ class _Blocks:
     scatter: NDArray[np.intp]
     own: NDArray[np.float32]
 
+    def fill_values(self, values: NDArray[np.float32]) -> None:
+        """Set up a new ``(B, 7, S·S)`` value stack: rows x, y, 1 from :attr:`xy1` (the other rows are per frame)."""
+        values[:, : _COUNT + 1] = self.xy1
+
+
+def _zero(array: NDArray) -> None:
+    """Fill a new work array with zeros (``init`` of :func:`perceptibility.attention._scratch`)."""
+    array.fill(0)
+
+
+@lru_cache(maxsize=16)
+def _distance_weights(compactness: float, step: int) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+    """Weights ``w`` of the rows (x, y, 1, l, α, β) in SLIC's squared distance and ``−2 w``, ``(6,)`` float32 each.
+
+    Read-only; cached per setting, being the same every frame.
+    """
+    ratio2 = (compactness / step) ** 2
+    weight = np.array([ratio2, ratio2, 0.0, 1.0, 1.0, 1.0], np.float32)
+    minus_twice = -2.0 * weight
+    for array in (weight, minus_twice):
+        array.setflags(write=False)
+    return weight, minus_twice
+
 
 def _to_blocks(
     image: NDArray[np.float32], cells: tuple[int, int], step: int, out: NDArray[np.float32] | None = None
@@ -338,6 +362,15 @@ def _to_blocks(
     c = image.shape[2]
     out = np.empty(((gy + 1) * (gx + 1), c, s * s), np.float32) if out is None else out
     padded = cv2.copyMakeBorder(image, o, s - o, o, s - o, cv2.BORDER_CONSTANT, value=0)
+    return _padded_to_blocks(padded, cells, step, out)
+
+
+def _padded_to_blocks(
+    padded: NDArray[np.float32], cells: tuple[int, int], step: int, out: NDArray[np.float32]
+) -> NDArray[np.float32]:
+    """``((gy + 1)·S, (gx + 1)·S, c)`` image, already padded by ``S // 2`` before -> ``out`` ``(B, c, S·S)``."""
+    (gy, gx), s = cells, step
+    c = padded.shape[2]
     np.copyto(out.reshape(gy + 1, gx + 1, c, s, s), padded.reshape(gy + 1, s, gx + 1, s, c).transpose(0, 2, 4, 1, 3))
     return out
 
@@ -391,7 +424,8 @@ def _local_kmeans(
 
     Distances ``|Δcolour|² + (compactness / step)² |Δxy|²`` from each pixel to the 4 seeds around it are one
     batched matrix product; memberships and per-superpixel sums are another. Arrays are kept channel-planar,
-    (blocks, values, pixels), because numpy is slow on small trailing axes.
+    (blocks, values, pixels), because numpy is slow on small trailing axes. The large intermediates (~0.2–0.3 MB
+    each at 128 × 72) are work arrays of the calling thread, kept from frame to frame; what is returned is new.
 
     Returns
     -------
@@ -407,26 +441,45 @@ def _local_kmeans(
     if not compactness > 0 or n_iter < 0:
         raise ValueError(f"need compactness > 0 and n_iter >= 0, got {compactness!r}, {n_iter!r}")
     blocks = _blocks(h, w, step)
+    (gy, gx), o = blocks.cells, step // 2
     n_blocks, n_pixels = blocks.own.shape[0], step * step
-    values = np.empty((n_blocks, _N_VALUES, n_pixels), np.float32)
-    values[:, : _COUNT + 1] = blocks.xy1
-    _to_blocks(cv2.merge([lab, saliency]), blocks.cells, step, out=values[:, _LAB.start :])
+    # Work arrays of this thread, reused frame after frame (perceptibility.attention._scratch): the rows x, y, 1 of
+    # the value stack and the zero border of the padded image are written once, when the array is made, so these
+    # two are kept per image size and step (the same shapes can come from other sizes, with other borders).
+    # Every operation is the one it replaces, into an existing array: the same bits.
+    size = (h, w, step)
+    values = _scratch(("superpixels.values", size), (n_blocks, _N_VALUES, n_pixels), init=blocks.fill_values)
+    padded = _scratch(("superpixels.padded", size), ((gy + 1) * step, (gx + 1) * step, 4), init=_zero)
+    # The image and its saliency into the padded image's interior (cv2.merge and cv2.copyMakeBorder in one, with
+    # no new array), then to blocks.
+    interior = padded[o : o + h, o : o + w]
+    merged = cv2.merge([lab, saliency], dst=interior)
+    if merged is not interior:  # cv2 made an array of its own (float64 input): cast it in, as the blocks would
+        np.copyto(interior, merged)
+    _padded_to_blocks(padded, blocks.cells, step, values[:, _LAB.start :])
     member = blocks.own
     sums = _sums(values, member, blocks)
-    ratio2 = (compactness / step) ** 2
-    weight = np.array([ratio2, ratio2, 0.0, 1.0, 1.0, 1.0], np.float32)  # of the rows x, y, 1, l, α, β
-    distance = np.empty((n_blocks, 4, n_pixels), np.float32)
-    nearest = np.empty_like(distance)
+    weight, minus_twice = _distance_weights(compactness, step)  # of the rows x, y, 1, l, α, β
+    distance = _scratch("superpixels.distance", (n_blocks, 4, n_pixels))
+    # The memberships overwrite the distances (one work array fewer to bring into cache), unless the labels need
+    # the last distances.
+    nearest = _scratch("superpixels.nearest", (n_blocks, 4, n_pixels)) if want_labels else distance
+    closest = _scratch("superpixels.closest", (n_blocks, n_pixels))
+    gathered = _scratch("superpixels.gathered", (n_blocks, 4, _LAB.stop))
     for _ in range(n_iter):
         count = sums[:, _COUNT]
         centres = (sums[:, : _LAB.stop] / np.maximum(count, 1.0)[:, None]).astype(np.float32)
         # Weighted squared distance minus the pixel's own |p|² (it does not change the nearest centre), as one
         # product with the rows (x, y, 1, l, α, β): (−2 w c, Σ w c²) · (p, 1). Missing or empty centres get a huge
         # finite offset: an inf would meet the zero padding of the BLAS kernels and make NaNs.
-        coefficients = centres * (-2.0 * weight)
+        coefficients = centres * minus_twice
         coefficients[:, _COUNT] = np.where(count > 0, (centres * centres) @ weight, _FAR)
-        np.matmul(coefficients[blocks.centres], values[:, : _LAB.stop], out=distance)  # (B, 4, S·S)
-        member = np.equal(distance, distance.min(axis=1)[:, None, :], out=nearest)
+        np.take(coefficients, blocks.centres, axis=0, out=gathered)  # coefficients[blocks.centres], (B, 4, 6)
+        np.matmul(gathered, values[:, : _LAB.stop], out=distance)  # (B, 4, S·S)
+        # The minimum over the 4 candidates, pairwise (exact, as distance.min(axis=1), and cheaper on this layout).
+        np.minimum(np.minimum(distance[:, 0], distance[:, 1], out=closest), distance[:, 2], out=closest)
+        np.minimum(closest, distance[:, 3], out=closest)
+        member = np.equal(distance, closest[:, None, :], out=nearest)
         sums = _sums(values, member, blocks)
     labels = None
     if want_labels:

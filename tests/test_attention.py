@@ -1,10 +1,22 @@
 """Underwater saliency (perceptibility.attention): warm targets on water-tinted noise, N(·), flat frames."""
 
+from concurrent.futures import ThreadPoolExecutor
+
 import cv2
 import numpy as np
 import pytest
 
-from perceptibility.attention import normalization_operator, processing_size, saliency_map
+from perceptibility.attention import (
+    _AFTER,
+    _BEFORE,
+    _map_stack,
+    _normalization_factors,
+    lab_for_attention,
+    normalization_operator,
+    processing_size,
+    saliency_from_lab,
+    saliency_map,
+)
 from perceptibility.params import AttentionParams
 
 # Blue-green water (BGR) and two blobs at the same RGB distance from it: one warm, one bluer.
@@ -129,3 +141,107 @@ def test_one_grey_level_on_a_flat_frame_is_still_contrast():
     saliency = saliency_map(image)
     y, x = np.unravel_index(np.argmax(saliency), saliency.shape)
     assert saliency.max() == 1.0 and abs(x - 101.5) <= 4 and abs(y - 41.5) <= 4
+
+
+def _factors_as_first_written(stack, h, peak_threshold):
+    """N(·)'s factors as first written, all in numpy arrays (the module computes the last steps in Python floats)."""
+    if stack.shape[0] == 0:
+        return np.ones(0, np.float32)
+    tall = stack.reshape(-1, stack.shape[2])
+    is_max = (cv2.dilate(tall, _BEFORE) < tall) & (cv2.dilate(tall, _AFTER) <= tall)
+    maps = stack[:, :h]
+    peak = maps.max(axis=(1, 2)).astype(np.float64)
+    is_max = is_max.reshape(stack.shape)[:, :h] & (maps > (peak_threshold * peak)[:, None, None])
+    count = is_max.sum(axis=(1, 2))
+    total = np.where(is_max, maps, 0.0).sum(axis=(1, 2), dtype=np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        factor = (1.0 - (total - peak) / (count - 1) / peak) ** 2
+    return np.where((peak > 0.0) & (count > 1), factor, 1.0).astype(np.float32)
+
+
+def _saliency_as_first_written(lab, params):
+    """saliency_from_lab as first written: every feature map area-resized, the channels summed in a loop."""
+    h, w = lab.shape[:2]
+    damping = params.tint_damping - 1.0
+    channels = cv2.add(lab, cv2.multiply(cv2.min(lab, 0.0), (0.0, damping, damping, 0.0))).reshape(h, w, 3)
+    pyramid = [channels]
+    while len(pyramid) < params.n_levels and min(pyramid[-1].shape[:2]) > 1:
+        pyramid.append(cv2.pyrDown(pyramid[-1]).reshape(-1, (pyramid[-1].shape[1] + 1) // 2, 3))
+    top = len(pyramid) - 1
+    sum_h, sum_w = pyramid[min(params.sum_level - params.base_level, top)].shape[:2]
+    pairs = [
+        (c - params.base_level, c + delta - params.base_level)
+        for c in params.centre_levels
+        for delta in params.surround_deltas
+        if c + delta - params.base_level <= top
+    ]
+    features = _map_stack(len(pairs), sum_h, sum_w, 3)
+    for k, (centre_level, surround_level) in enumerate(pairs):
+        centre = pyramid[centre_level]
+        surround = cv2.resize(pyramid[surround_level], (centre.shape[1], centre.shape[0]))
+        cv2.resize(cv2.absdiff(centre, surround), (sum_w, sum_h), dst=features[k, :sum_h], interpolation=cv2.INTER_AREA)
+    planes = np.ascontiguousarray(features.transpose(0, 3, 1, 2)).reshape(-1, sum_h + 1, sum_w)
+    weighted = planes[:, :sum_h] * _factors_as_first_written(planes, sum_h, params.peak_threshold)[:, None, None]
+    conspicuity = _map_stack(3, sum_h, sum_w)
+    conspicuity[:, :sum_h] = weighted.reshape(len(pairs), 3, sum_h, sum_w).sum(axis=0)
+    factors = _factors_as_first_written(conspicuity, sum_h, params.peak_threshold)
+    weights = np.array([params.weight_intensity, params.weight_yellow_blue, params.weight_red_cyan])
+    combined = np.zeros((sum_h, sum_w), np.float32)
+    for plane, factor, weight in zip(conspicuity[:, :sum_h], factors, weights / weights.sum(), strict=True):
+        combined += plane * factor * np.float32(weight)
+    saliency = cv2.resize(combined, (w, h), interpolation=cv2.INTER_LINEAR).reshape(h, w)
+    peak = float(saliency.max())
+    return np.zeros((h, w), np.float32) if peak <= 1e-3 else np.clip(saliency / peak, 0.0, 1.0)
+
+
+@pytest.mark.parametrize("threshold", [0.0, 0.1, 0.5])
+def test_normalization_factors_are_bit_identical_to_their_array_formulation(threshold):
+    rng = np.random.default_rng(6)
+    for n, h, w in [(18, 18, 32), (3, 18, 32), (1, 1, 1), (5, 7, 3), (2, 40, 1)]:
+        stack = _map_stack(n, h, w)
+        stack[:, :h] = rng.random((n, h, w)) ** rng.uniform(1.0, 8.0, (n, 1, 1))
+        stack[:2, :h][rng.random((min(n, 2), h, w)) < 0.5] = 0.0  # ties, plateaus, an all-zero map
+        if n > 2:
+            stack[2, :h] = 0.0
+        expected = _factors_as_first_written(stack, h, threshold)
+        assert _normalization_factors(stack, h, peak_threshold=threshold).tobytes() == expected.tobytes()
+
+
+@pytest.mark.parametrize(
+    ("shape", "params"),
+    [
+        ((72, 128), AttentionParams()),
+        ((72, 128), AttentionParams(peak_threshold=0.0, tint_damping=1.0)),
+        ((96, 128), AttentionParams(weight_intensity=-0.0, weight_red_cyan=7.0)),  # −0.0 passes the ">= 0" check
+        ((37, 53), AttentionParams(sum_level=3)),
+        ((9, 9), AttentionParams()),
+        ((1, 1), AttentionParams()),
+        ((3, 200), AttentionParams(base_level=0, centre_levels=(1, 2), sum_level=1)),
+    ],
+)
+def test_saliency_is_bit_identical_to_its_first_formulation(shape, params):
+    image = _u8(_disc(_water(shape, seed=7), (shape[1] // 3, shape[0] // 2), max(1, shape[0] // 10), WARM))
+    lab = lab_for_attention(image, params=params)
+    assert saliency_from_lab(lab, params=params).tobytes() == _saliency_as_first_written(lab, params).tobytes()
+
+
+def test_saliency_maps_of_consecutive_calls_are_new_arrays():
+    params = AttentionParams()
+    images = [_u8(_disc(_water((72, 128), seed=s), (20 + 30 * s, 36), 5, WARM)) for s in range(3)]
+    labs = [lab_for_attention(image, params=params) for image in images]
+    maps = [saliency_from_lab(lab, params=params) for lab in labs]
+    kept = [m.copy() for m in maps]
+    saliency_from_lab(labs[0], params=params)  # the work arrays are used again: the maps returned stay as they were
+    for i, m in enumerate(maps):
+        np.testing.assert_array_equal(m, kept[i])
+        assert not any(np.shares_memory(m, other) for other in maps[i + 1 :])
+
+
+def test_work_arrays_do_not_carry_over_between_sizes_or_threads():
+    params = AttentionParams(peak_threshold=0.0)
+    labs = [lab_for_attention(_u8(_water(shape, seed=8)), params=params) for shape in [(72, 128), (40, 40), (72, 128)]]
+    first, other, again = (saliency_from_lab(lab, params=params) for lab in labs)
+    np.testing.assert_array_equal(first, again)
+    with ThreadPoolExecutor(1) as pool:  # a new thread starts with no work arrays at all
+        fresh = pool.submit(saliency_from_lab, labs[1], params=params).result()
+    assert fresh.tobytes() == other.tobytes()

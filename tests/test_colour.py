@@ -1,9 +1,10 @@
 """Ruderman lαβ of known colours and the per-frame channel stretch (perceptibility.colour)."""
 
+import cv2
 import numpy as np
 import pytest
 
-from perceptibility.colour import bgr_to_lab, stretch_lab
+from perceptibility.colour import _BGR_TO_LMS, _LMS_TO_LAB, bgr_to_lab, stretch_lab
 
 
 def _lab_of(bgr):
@@ -77,3 +78,32 @@ def test_stretch_of_a_flat_frame_uses_the_floor_and_stays_flat():
 def test_stretch_refuses_bad_settings(low, high, floor):
     with pytest.raises(ValueError, match=r"percentile|min_range"):
         stretch_lab(np.zeros((2, 2, 3), np.float32), low_percentile=low, high_percentile=high, min_range=floor)
+
+
+def _stretch_as_first_written(lab, low, high, floor):
+    """stretch_lab's first formulation: the interleaved sample sorted along axis 0, the matrix by column_stack."""
+    pixels = lab.reshape(-1, 3)
+    sample = np.sort(pixels[:: max(1, pixels.shape[0] // 2048)], axis=0)
+    last = sample.shape[0] - 1
+    lo, mid, hi = (sample[round(q / 100 * last)] for q in (low, 50.0, high))
+    scale = 1.0 / np.maximum(hi - lo, floor)
+    affine = np.column_stack([np.diag(scale), -mid * scale]).astype(np.float32)
+    return cv2.transform(lab, affine).reshape(lab.shape)
+
+
+@pytest.mark.parametrize("shape", [(72, 128), (1, 1), (7, 5), (100, 1), (301, 300)])
+def test_stretch_is_bit_identical_to_its_first_formulation(shape):
+    rng = np.random.default_rng(4)
+    lab = rng.normal(0.0, 0.05, (*shape, 3)).astype(np.float32)
+    lab[rng.random(lab.shape) < 0.2] = 0.0  # ties, and zeros of both signs, in the order statistics
+    lab[rng.random(lab.shape) < 0.1] = -0.0
+    for low, high, floor in [(5.0, 95.0, 0.01), (0.0, 100.0, 1e-6), (37.5, 38.0, np.float64(0.01))]:
+        out = stretch_lab(lab, low_percentile=low, high_percentile=high, min_range=floor)
+        assert out.tobytes() == _stretch_as_first_written(lab, low, high, floor).tobytes()
+
+
+def test_lab_is_bit_identical_to_its_first_formulation():
+    image = np.random.default_rng(5).integers(0, 256, (72, 128, 3), dtype=np.uint8)
+    lms = cv2.transform(image.astype(np.float32), _BGR_TO_LMS)
+    np.log10(lms + 1.0, out=lms)
+    assert bgr_to_lab(image).tobytes() == cv2.transform(lms, _LMS_TO_LAB).tobytes()

@@ -1,13 +1,15 @@
 """Superpixel candidates (perceptibility.superpixels): full-frame coordinates, ranking, descriptors, SLIC."""
 
 import dataclasses
+from concurrent.futures import ThreadPoolExecutor
 
+import cv2
 import numpy as np
 import pytest
 
 from perceptibility.attention import downsample, lab_for_attention
 from perceptibility.params import AttentionParams, SuperpixelParams
-from perceptibility.superpixels import find_candidates, slic_labels
+from perceptibility.superpixels import _blocks, _local_kmeans, _sums, _to_blocks, find_candidates, slic_labels
 
 WATER = np.array([150.0, 135.0, 70.0])  # BGR
 WARM = np.array([60.0, 110.0, 230.0])
@@ -116,3 +118,68 @@ def test_candidates_are_read_only():
 def test_superpixel_params_name_the_bad_field(field, value):
     with pytest.raises(ValueError, match=field):
         SuperpixelParams(**{field: value})
+
+
+def _kmeans_as_first_written(lab, saliency, step, compactness, n_iter):
+    """_local_kmeans as first written, every array new: the value stack from cv2.merge, the minimum by .min()."""
+    h, w = lab.shape[:2]
+    blocks = _blocks(h, w, step)
+    values = np.empty((blocks.own.shape[0], 7, step * step), np.float32)
+    values[:, :3] = blocks.xy1
+    _to_blocks(cv2.merge([lab, saliency]), blocks.cells, step, out=values[:, 3:])
+    sums = _sums(values, blocks.own, blocks)
+    ratio2 = (compactness / step) ** 2
+    weight = np.array([ratio2, ratio2, 0.0, 1.0, 1.0, 1.0], np.float32)
+    for _ in range(n_iter):
+        count = sums[:, 2]
+        centres = (sums[:, :6] / np.maximum(count, 1.0)[:, None]).astype(np.float32)
+        coefficients = centres * (-2.0 * weight)
+        coefficients[:, 2] = np.where(count > 0, (centres * centres) @ weight, 1e30)
+        distance = np.matmul(coefficients[blocks.centres], values[:, :6])
+        sums = _sums(values, (distance == distance.min(axis=1)[:, None, :]).astype(np.float32), blocks)
+    return sums[:-1]
+
+
+@pytest.mark.parametrize(
+    ("shape", "step", "n_iter"), [((72, 128), 8, 2), ((96, 128), 8, 3), ((8, 8), 8, 1), ((30, 5), 5, 0)]
+)
+def test_local_kmeans_is_bit_identical_to_its_first_formulation(shape, step, n_iter):
+    rng = np.random.default_rng(9)
+    lab = rng.normal(0.0, 0.5, (*shape, 3)).astype(np.float32)
+    lab[: shape[0] // 2, : shape[1] // 3] = (0.3, -0.2, 0.1)  # ties between equidistant centres
+    saliency = rng.random(shape, dtype=np.float32)
+    sums, _ = _local_kmeans(lab, saliency, step=step, compactness=0.4, n_iter=n_iter)
+    assert sums.tobytes() == _kmeans_as_first_written(lab, saliency, step, 0.4, n_iter).tobytes()
+
+
+def _fields(candidates):
+    return [candidates.xy, candidates.colour, candidates.saliency, candidates.area, candidates.saliency_map]
+
+
+def test_candidates_of_consecutive_frames_are_new_arrays():
+    first = find_candidates(_scene((90, 160), seed=1, blob=(80, 45), radius=5))
+    kept = [array.copy() for array in _fields(first)]
+    second = find_candidates(_scene((90, 160), seed=2, blob=(30, 60), radius=5))  # same size: same work arrays
+    for array, copy in zip(_fields(first), kept, strict=True):
+        np.testing.assert_array_equal(array, copy)
+        assert not any(np.shares_memory(array, other) for other in _fields(second))
+
+
+def test_work_arrays_do_not_carry_over_between_sizes():
+    # 32 x 48 at step 8 and 36 x 52 at step 4 pad to the same 40 x 56 image, with borders of 4 and 2 pixels.
+    rng = np.random.default_rng(10)
+    small, other = (rng.normal(0.0, 0.5, (*shape, 3)).astype(np.float32) for shape in [(32, 48), (36, 52)])
+    with ThreadPoolExecutor(1) as pool:  # a new thread starts with no work arrays at all
+        fresh = pool.submit(slic_labels, small, step=8, compactness=0.4, n_iter=2).result()
+    slic_labels(other, step=4, compactness=0.4, n_iter=2)
+    np.testing.assert_array_equal(slic_labels(small, step=8, compactness=0.4, n_iter=2), fresh)
+
+
+def test_threads_analyzing_at_once_get_the_results_of_one_thread():
+    frames = [_scene((180, 320), seed=s, blob=(40 + 25 * s, 90), radius=8) for s in range(8)]
+    alone = [find_candidates(frame) for frame in frames]
+    with ThreadPoolExecutor(4) as pool:
+        together = list(pool.map(find_candidates, frames * 3))
+    for k, candidates in enumerate(together):
+        for array, expected in zip(_fields(candidates), _fields(alone[k % len(frames)]), strict=True):
+            assert array.tobytes() == expected.tobytes()
