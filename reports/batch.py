@@ -243,7 +243,9 @@ def run_video(
 ) -> dict[str, Any]:
     """Analyze one video into its run folder (redoing whatever is there): the job of a batch worker.
 
-    Sets OpenCV to one thread, since the batch runs one video per core. Every failure (an unreadable or corrupt
+    Sets OpenCV to one thread and decodes in a thread of this process (``prefetch="thread"``, not a forked decoding
+    process), since the batch runs one video per core: the workers (``--jobs``, one per CPU by default) are what
+    use the cores. Every failure (an unreadable or corrupt
     video, no frame, an unwritable folder, an unexpected error) is returned as a ``failed`` record, never raised.
 
     Parameters
@@ -273,7 +275,9 @@ def run_video(
     cv2.setNumThreads(1)
     start = time.perf_counter()
     try:
-        result = analyze_video(Path(video), Path(run_dir), params, force=True, overlay=overlay, on_progress=on_progress)
+        result = analyze_video(
+            Path(video), Path(run_dir), params, force=True, overlay=overlay, on_progress=on_progress, prefetch="thread"
+        )
     except Interrupted:
         raise
     except Exception as exc:  # anything: one video never stops the batch
