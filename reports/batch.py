@@ -243,10 +243,11 @@ def run_video(
 ) -> dict[str, Any]:
     """Analyze one video into its run folder (redoing whatever is there): the job of a batch worker.
 
-    Sets OpenCV to one thread and decodes in a thread of this process (``prefetch="thread"``, not a forked decoding
+    Sets OpenCV to one thread and decodes in turn with the analysis (``prefetch="none"``: no decoding thread or
     process), since the batch runs one video per core: the workers (``--jobs``, one per CPU by default) are what
-    use the cores. Every failure (an unreadable or corrupt
-    video, no frame, an unwritable folder, an unexpected error) is returned as a ``failed`` record, never raised.
+    use the cores, and with every core busy a decoding thread or process would only add overhead. Every failure
+    (an unreadable or corrupt video, no frame, an unwritable folder, an unexpected error) is returned as a
+    ``failed`` record, never raised.
 
     Parameters
     ----------
@@ -276,7 +277,7 @@ def run_video(
     start = time.perf_counter()
     try:
         result = analyze_video(
-            Path(video), Path(run_dir), params, force=True, overlay=overlay, on_progress=on_progress, prefetch="thread"
+            Path(video), Path(run_dir), params, force=True, overlay=overlay, on_progress=on_progress, prefetch="none"
         )
     except Interrupted:
         raise

@@ -222,12 +222,12 @@ def analyze_video(
         Also write ``RUN/overlay.mp4`` (every analyzed frame annotated like Fig. 5).
     on_progress : callable, optional
         Called as ``on_progress(frames_done, frames_expected)``.
-    prefetch : {"auto", "process", "thread"}
+    prefetch : {"auto", "process", "thread", "none"}
         Where decoding and each frame's full-resolution work (:meth:`Analyzer.prepare`) run, a few frames ahead of
         the analysis: ``"process"`` a forked child, which also takes on the frames' attention while the analysis
         lags behind it (:mod:`reports.forked`), ``"thread"`` a background thread
-        (:mod:`reports.prefetch`); ``"auto"`` the process where ``fork`` is available and this process runs no
-        other thread. The overlay needs the full
+        (:mod:`reports.prefetch`), ``"none"`` in turn with the analysis, on one core; ``"auto"`` the process where
+        ``fork`` is available and this process runs no other thread. The overlay needs the full
         frames in this process, so it always uses the thread. The results are the same either way.
 
     Raises
@@ -284,7 +284,9 @@ def _analyze(
     }, schedule, params)
     write_manifest(run_dir, record.manifest)
     analyzer = Analyzer(camera, params, schedule)
-    frames = _frames_ahead(source, analyzer, prefetch="thread" if overlay else prefetch)
+    if overlay and prefetch in ("auto", "process"):  # the overlay needs the full frames in this process
+        prefetch = "thread"
+    frames = _frames_ahead(source, analyzer, prefetch=prefetch)
     unit = {"rot2": "px^2", "yaw": "px"}.get(params.task, "px^m")
     write_s = 0.0
     try:
@@ -326,7 +328,8 @@ def _analyze(
     except Exception as exc:
         record.finish(STATUS_FAILED, error=repr(exc))
         raise
-    prefetch_record: dict[str, Any] = {"mode": "thread", "frames_attended_ahead": 0}
+    mode = "thread" if isinstance(frames, Prefetcher) else "none"
+    prefetch_record: dict[str, Any] = {"mode": mode, "frames_attended_ahead": 0}
     if isinstance(frames, ForkPrefetcher):  # the child decoded and prepared: its counts are the run's
         counters, child_timings, attended = frames.summary
         source.restore_counters(counters)
@@ -346,7 +349,9 @@ def _analyze(
         f"segment {seg.index} has no analyzed frame" for seg in schedule.segments if seg.index not in record.times
     )
     timings = {f"{k}_s": round(v, 4) for k, v in analyzer.timings.items()}
-    timings.update(decode_s=round(source.decode_s, 4), decode_wait_s=round(frames.wait_s, 4), write_s=round(write_s, 4))
+    timings.update(decode_s=round(source.decode_s, 4), write_s=round(write_s, 4))
+    if isinstance(frames, (Prefetcher, ForkPrefetcher)):  # decoding ran ahead: what of it the analysis waited for
+        timings["decode_wait_s"] = round(frames.wait_s, 4)
     record.manifest["input"].update(decode_failures=source.decode_failures, frames_decoded=source.frames_decoded)
     seconds = record.finish(STATUS_COMPLETE, timings=timings)
     n = record.counts["frames_analyzed"]
@@ -354,7 +359,7 @@ def _analyze(
                      list(record.warnings))
 
 
-_PREFETCH = ("auto", "process", "thread")
+_PREFETCH = ("auto", "process", "thread", "none")
 #: Prepared frames waiting for the analysis from which the decoding process also computes the candidates.
 ATTEND_AHEAD_LEAD = 2
 #: Frames as the run loop takes them: ``(frame index, time_s, full frame or None, prepared frame)``.
@@ -387,6 +392,8 @@ def _frames_ahead(source: VideoSource, analyzer: Analyzer, *, prefetch: str) -> 
     # A fork while other threads run (a threaded Dask worker, an embedding application) could copy a lock one of
     # them holds into the child, so "auto" forks only a single-threaded process.
     alone = threading.active_count() == 1
+    if prefetch == "none":  # decode and prepare in the loop itself
+        return ((f.index, f.time_s, f.image, analyzer.prepare(f.image, position)) for position, f in enumerate(source))
     if prefetch == "thread" or not fork_available() or (prefetch == "auto" and not alone):
         return Prefetcher(
             (f.index, f.time_s, f.image, analyzer.prepare(f.image, position)) for position, f in enumerate(source)

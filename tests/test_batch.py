@@ -119,7 +119,7 @@ def test_good_dives_complete_and_the_corrupt_one_fails_alone(first):
         assert rows[video]["run_dir"] == run_dir
         manifest = read_manifest(out / run_dir)
         assert manifest["status"] == "complete" and manifest["input"]["path"] == str(archive / video)
-        assert manifest["prefetch"]["mode"] == "thread"  # the workers use the cores; none forks a decoder
+        assert manifest["prefetch"]["mode"] == "none"  # the workers use the cores: no decoding thread or process
         assert (out / run_dir / "segment_1" / "foas.csv").is_file()
     assert sorted(p.parent.relative_to(out).as_posix() for p in out.rglob("run.json")) == sorted(
         ["2024/reefA/dive1", "2024/reefB/dive2", "dive3"]
