@@ -202,7 +202,10 @@ def completed_run(video: BatchVideo, params: AnalysisParams, *, overlay: bool = 
     """The ``skipped`` record of a video whose run folder is already complete for this file and these parameters.
 
     Returns ``None`` when the video needs analyzing: no readable manifest, a status other than ``complete``,
-    another input (size or SHA-256), other parameters, or no overlay when ``overlay`` is asked for.
+    another input, other parameters, or no overlay when ``overlay`` is asked for. The input is the same when its
+    size is the recorded one and so is its modification time (as ``make`` and ``rsync`` judge); a file whose time
+    differs (a copy, a ``touch``) is hashed and compared with the recorded SHA-256. So a rerun over an archive
+    reads no video it has analyzed, instead of hashing terabytes.
     """
     try:
         manifest = read_manifest(video.run_dir)
@@ -216,7 +219,10 @@ def completed_run(video: BatchVideo, params: AnalysisParams, *, overlay: bool = 
     ):
         return None
     try:
-        if recorded.get("size_bytes") != video.path.stat().st_size or recorded.get("sha256") != file_sha256(video.path):
+        stat = video.path.stat()
+        if recorded.get("size_bytes") != stat.st_size:
+            return None
+        if recorded.get("mtime_ns") != stat.st_mtime_ns and recorded.get("sha256") != file_sha256(video.path):
             return None
     except OSError:
         return None

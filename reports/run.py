@@ -106,10 +106,12 @@ def _claim_run_dir(run_dir: Path, force: bool) -> None:
 
 
 def _input_record(video: Path, source: VideoSource) -> dict[str, Any]:
+    stat = video.stat()  # before hashing: a file changed meanwhile gets a newer time than the one recorded
     return {
         "path": str(video.resolve()),
         "name": video.name,
-        "size_bytes": video.stat().st_size,
+        "size_bytes": stat.st_size,
+        "mtime_ns": stat.st_mtime_ns,
         "sha256": file_sha256(video),
         "frames": source.frame_count,
         "fps": source.fps,

@@ -15,6 +15,7 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
+import reports.batch as batch_module
 from cli.app import app
 from perceptibility.params import AnalysisParams
 from reports.batch import BatchVideo, completed_run, find_videos, run_video
@@ -183,6 +184,25 @@ def test_a_run_is_complete_only_for_the_same_file_status_parameters_and_overlay(
     assert completed_run(video, params, overlay=True) is None
     assert completed_run(BatchVideo("x", tmp_path / "missing.mp4", video.run_dir), params) is None
     assert completed_run(BatchVideo("x", video.path, tmp_path / "no-run"), params) is None
+
+
+def test_a_rerun_trusts_an_unchanged_modification_time_and_hashes_a_touched_file(first, tmp_path, monkeypatch):
+    archive, out, _ = first
+    shutil.copytree(out / "dive3", tmp_path / "run")
+    video = tmp_path / "dive3.MOV"
+    shutil.copy2(archive / "dive3.MOV", video)  # the same bytes and modification time
+    job = BatchVideo("dive3.MOV", video, tmp_path / "run")
+    params = AnalysisParams()
+    hashed = []
+    monkeypatch.setattr(batch_module, "file_sha256", lambda path: hashed.append(path) or file_sha256(path))
+    assert completed_run(job, params) is not None and hashed == []  # size and time as recorded: not read
+    stat = video.stat()
+    os.utime(video, ns=(stat.st_atime_ns, stat.st_mtime_ns + 10**9))  # touched: same bytes, another time
+    assert completed_run(job, params) is not None and hashed == [video]
+    data = bytearray(video.read_bytes())
+    data[len(data) // 2] ^= 0xFF  # the same size, other bytes, another time
+    video.write_bytes(bytes(data))
+    assert completed_run(job, params) is None
 
 
 def test_run_video_returns_failures_instead_of_raising(tmp_path):

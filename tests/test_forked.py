@@ -5,6 +5,7 @@ import contextlib
 import json
 import os
 import signal
+import threading
 import time
 from pathlib import Path
 
@@ -190,17 +191,30 @@ def test_a_run_decoded_in_a_child_process_writes_the_same_files_as_one_decoded_i
 def test_every_way_of_decoding_writes_the_same_tables(tmp_path):
     params = AnalysisParams(end=40)
     runs = {mode: tmp_path / mode for mode in ("auto", "process", "thread", "none")}
+    alone = threading.active_count() == 1  # "auto" forks only a process without other threads
     for mode, run_dir in runs.items():
         analyze_video(SAMPLE_VIDEO, run_dir, params, prefetch=mode)
     manifests = {mode: json.loads((d / "run.json").read_text()) for mode, d in runs.items()}
     assert {mode: m["prefetch"]["mode"] for mode, m in manifests.items()} == {
-        "auto": "process", "process": "process", "thread": "thread", "none": "none"
+        "auto": "process" if alone else "thread", "process": "process", "thread": "thread", "none": "none"
     }
     assert "decode_wait_s" not in manifests["none"]["timings"] and "decode_wait_s" in manifests["thread"]["timings"]
     tables = sorted(p.relative_to(runs["none"]) for p in runs["none"].glob("segment_*/*.csv"))
     assert len(tables) == 9
     for table in tables:
         assert len({(d / table).read_bytes() for d in runs.values()}) == 1, table
+
+
+def test_auto_decodes_in_a_thread_while_the_process_runs_other_threads(tmp_path):
+    stop = threading.Event()
+    other = threading.Thread(target=stop.wait, daemon=True)
+    other.start()
+    try:
+        analyze_video(SAMPLE_VIDEO, tmp_path / "run", AnalysisParams(end=10))
+    finally:
+        stop.set()
+        other.join()
+    assert json.loads((tmp_path / "run" / "run.json").read_text())["prefetch"]["mode"] == "thread"
 
 
 def test_an_unknown_prefetch_mode_is_refused_before_the_run_folder_is_touched(tmp_path):
