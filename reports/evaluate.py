@@ -1,6 +1,6 @@
 """Evaluate a run folder against its dive's truth file (SPEC §10, ``pgv evaluate``), per segment and overall.
 
-:func:`evaluate_run` reads a complete run (:func:`reports.figures.load_run`) and a truth
+:func:`evaluate_run` reads a complete run (:func:`reports.runfolder.load_run`) and a truth
 (:func:`reports.truth.read_truth`), checks that they belong together, computes every metric of
 :mod:`perceptibility.evaluation` row by row on the whole run, and aggregates them over each segment's rows and
 frames and over the whole run. :func:`write_evaluation` writes the result as ``RUN/evaluation.json``;
@@ -53,7 +53,7 @@ from perceptibility.jacobian import TASKS
 from perceptibility.synthetic import depth_at_pixels
 from pgv.errors import InputError, UsageError
 from reports.atomic import write_text_atomic
-from reports.figures import RunData, load_run
+from reports.runfolder import RunData, load_run
 from reports.truth import DiveTruth, read_truth
 
 __all__ = ["EVALUATION_NAME", "PREDICTORS", "evaluate_run", "evaluation_json", "format_report", "write_evaluation"]

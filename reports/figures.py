@@ -10,8 +10,9 @@ from the video the manifest names, when that file is still there) and writes int
 * ``fig9_removed_vertices_perceptibility_segment_<k>``: removed vertices by ω without them, with the threshold;
 * ``overall_perceptibility`` and ``servo``: the whole run, segment boundaries marked.
 
-Every figure function takes a :class:`RunData` (from :func:`load_run`) and returns a matplotlib
-:class:`~matplotlib.figure.Figure` built without pyplot, so no GUI backend or window is ever involved.
+Every figure function takes a :class:`reports.runfolder.RunData` (from :func:`reports.runfolder.load_run`, also
+importable from here) and returns a matplotlib :class:`~matplotlib.figure.Figure` built without pyplot, so no GUI
+backend or window is ever involved.
 FOA ids have the same colour in every figure and in the annotated frames (:func:`reports.annotate.foa_colour`).
 """
 
@@ -21,7 +22,6 @@ import math
 import os
 import re
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass
 from fractions import Fraction
 from pathlib import Path
 from typing import Any
@@ -45,8 +45,8 @@ from reports.annotate import (
     foa_colour,
 )
 from reports.atomic import atomic_path
-from reports.manifest import require_complete
-from reports.tables import FOAS, OVERALL, REMOVED, Schema, segment_dir_name
+from reports.runfolder import RunData, SegmentData, load_run
+from reports.tables import FOAS, OVERALL, REMOVED, Schema
 
 __all__ = [
     "FIGURES_DIR",
@@ -77,82 +77,6 @@ _NOT_OK = "#d62728"
 _SEGMENT_SHADES = ("#f2f2f2", "#ffffff")
 #: Marker per round of the 18-colour palette, so ids 3 and 21 (same colour) still differ in Fig. 6-7 and legends.
 _ROUND_MARKERS = ("o", "s", "^", "D", "v", "P")
-
-
-@dataclass(frozen=True)
-class SegmentData:
-    """One segment of a run: its manifest entry and its three tables (SPEC §8)."""
-
-    index: int
-    info: dict[str, Any]
-    foas: pd.DataFrame
-    overall: pd.DataFrame
-    removed: pd.DataFrame
-
-
-@dataclass(frozen=True)
-class RunData:
-    """A complete run folder, read: the manifest and every segment's tables."""
-
-    path: Path
-    manifest: dict[str, Any]
-    segments: dict[int, SegmentData]
-
-    @property
-    def video_name(self) -> str:
-        """File name of the analyzed video."""
-        return str(self.manifest["input"].get("name") or Path(self.manifest["input"]["path"]).name)
-
-    @property
-    def image_size(self) -> tuple[int, int]:
-        """(width, height) of the video in pixels."""
-        return int(self.manifest["input"]["width"]), int(self.manifest["input"]["height"])
-
-    @property
-    def image_centre(self) -> tuple[float, float]:
-        """Principal point (cx, cy) in pixels."""
-        camera = self.manifest["camera"]
-        return float(camera["cx"]), float(camera["cy"])
-
-
-def _read_table(path: Path, schema: Schema) -> pd.DataFrame:
-    if not path.is_file():
-        raise InputError(f"{path}: missing (the run folder is incomplete)")
-    try:
-        table = pd.read_csv(path, dtype={"status": str}, keep_default_na=False, na_values=[""])
-    except (OSError, UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
-        raise InputError(f"{path}: unreadable table ({exc})") from None
-    missing = [c for c in schema.header if c not in table.columns]
-    if missing:
-        raise InputError(f"{path}: not a pgv {schema.file_name} (missing columns {', '.join(missing)})")
-    for column in schema.columns:
-        if column.fmt == "b":
-            table[column.name] = table[column.name].astype(bool)
-    return table
-
-
-def load_run(run_dir: str | os.PathLike[str]) -> RunData:
-    """Read a complete run folder.
-
-    Raises
-    ------
-    InputError
-        If the folder is not a pgv run, is not complete, or a table is missing or not pgv's.
-    """
-    path = Path(run_dir)
-    manifest = require_complete(path)
-    for key in ("input", "camera"):
-        if not isinstance(manifest.get(key), dict):
-            raise InputError(f"{path}: not a pgv manifest (no {key!r})")
-    segments = {}
-    for info in manifest["segments"]:
-        k = int(info["index"])
-        folder = path / segment_dir_name(k)
-        foas, overall, removed = (_read_table(folder / s.file_name, s) for s in (FOAS, OVERALL, REMOVED))
-        segments[k] = SegmentData(k, info, foas, overall, removed)
-    if not segments:
-        raise InputError(f"{path}: the run has no segments")
-    return RunData(path, manifest, segments)
 
 
 # ---------------------------------------------------------------------------------------------- labels and titles
