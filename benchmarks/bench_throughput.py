@@ -23,7 +23,8 @@ beside them (e.g. one made on the code before a change, with ``PYTHONPATH`` poin
 
 Usage::
 
-    .venv/bin/python benchmarks/bench_throughput.py [--rounds 3] [--json after.json] [--before before.json]
+    .venv/bin/python benchmarks/bench_throughput.py [--rounds 3] [--prefetch thread] [--json after.json]
+        [--before before.json]
 """
 
 from __future__ import annotations
@@ -107,10 +108,10 @@ def measure_klt(video: Path, *, corners: int, redetect: int) -> tuple[int, float
     return frames, time.perf_counter() - start
 
 
-def measure_pgv(video: Path, run_dir: Path) -> tuple[int, float, dict[str, Any]]:
+def measure_pgv(video: Path, run_dir: Path, prefetch: str = "auto") -> tuple[int, float, dict[str, Any]]:
     """Frames, wall seconds and the manifest's stage timings (with its ``prefetch`` record) of ``analyze_video``."""
     start = time.perf_counter()
-    result = analyze_video(video, run_dir, AnalysisParams(), force=True)
+    result = analyze_video(video, run_dir, AnalysisParams(), force=True, prefetch=prefetch)
     seconds = time.perf_counter() - start
     manifest = json.loads((run_dir / "run.json").read_text())
     return result.frames, seconds, {**manifest["timings"], "prefetch": manifest.get("prefetch", {})}
@@ -159,7 +160,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         for k in range(args.rounds):
             n_decode, s_decode = measure_decode(video)
             n_klt, s_klt = measure_klt(video, corners=args.corners, redetect=args.redetect)
-            n_pgv, s_pgv, timings = measure_pgv(video, Path(tmp) / f"run{k}")
+            n_pgv, s_pgv, timings = measure_pgv(video, Path(tmp) / f"run{k}", args.prefetch)
             rounds.append({
                 "decode_fps": n_decode / s_decode,
                 "klt_fps": n_klt / s_klt,
@@ -207,13 +208,22 @@ def _stages_ms(timings: dict[str, Any], frames: int) -> dict[str, float]:
         seconds[f"{stage}_s"] -= seconds.get(f"{stage}_ahead_s", 0.0)
     stages = {key: 1e3 * seconds[key] / frames for key in STAGES if key in seconds}
     total = 1e3 * timings["total_s"] / frames
-    stages["other_s"] = total - sum(v for k, v in stages.items() if k not in _BACKGROUND)
+    background = _background(timings.get("prefetch", {}).get("mode"))
+    stages["other_s"] = total - sum(v for k, v in stages.items() if k not in background)
     stages["total_s"] = total
     return stages
 
 
-#: Stages that ran beside the analysis (in the decoding thread or process), not in its loop.
-_BACKGROUND = {"decode_s", "prepare_s", "attention_ahead_s", "superpixels_ahead_s"}
+def _background(mode: str | None) -> set[str]:
+    """Stages that ran beside the analysis (in the decoding thread or process), not in its loop."""
+    return set() if mode == "none" else {"decode_s", "prepare_s", "attention_ahead_s", "superpixels_ahead_s"}
+
+
+_WHERE = {
+    "process": "in a forked process, which attended {attended} of the {frames} frames",
+    "thread": "in a background thread",
+    "none": "in the analysis loop",
+}
 
 
 def _verdict(value: float, target: float) -> str:
@@ -248,11 +258,12 @@ def report(results: dict[str, Any], before: dict[str, Any] | None) -> str:
         "other_s": "other (run set-up, frame loop, commit)",
         "total_s": "total (wall)",
     }
-    names.update({key: names[key] + " [background]" for key in _BACKGROUND})
     prefetch = results.get("prefetch", {})
-    lines += ["", "pgv time per frame by stage, ms (round with the median pgv frames/s; decoding ahead in a "
-              f"{prefetch.get('mode', '?')}, which attended {prefetch.get('frames_attended_ahead', 0)} of the "
-              f"{results['frames']} frames):"]
+    names.update({key: names[key] + " [background]" for key in _background(prefetch.get("mode"))})
+    where = _WHERE.get(prefetch.get("mode"), "?").format(
+        attended=prefetch.get("frames_attended_ahead", 0), frames=results["frames"]
+    )
+    lines += ["", f"pgv time per frame by stage, ms (round with the median pgv frames/s; decoding {where}):"]
     lines.append(f"  {'stage':<52} {'after':>7}" + (f" {'before':>7}" if before else ""))
     for key, value in results["stages_ms"].items():
         old = "" if before is None else f" {before['stages_ms'].get(key, math.nan):7.2f}"
@@ -280,6 +291,8 @@ def main() -> None:
     parser.add_argument("--corners", type=int, default=300, help="KLT corners (default 300)")
     parser.add_argument("--redetect", type=int, default=10, help="KLT re-detection interval, frames (default 10)")
     parser.add_argument("--cache", type=Path, default=DEFAULT_CACHE, help=f"dive cache (default {DEFAULT_CACHE})")
+    parser.add_argument("--prefetch", choices=("auto", "process", "thread", "none"), default="auto",
+                        help="where pgv decodes ahead (reports.run.analyze_video; default auto, as pgv analyze)")
     parser.add_argument("--json", type=Path, help="also save the results to this JSON file")
     parser.add_argument("--before", type=Path, help="JSON of an earlier run to print beside this one")
     args = parser.parse_args()
