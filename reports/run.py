@@ -12,6 +12,7 @@ from __future__ import annotations
 import contextlib
 import os
 import shutil
+import signal
 import threading
 import time
 from collections.abc import Callable, Iterable, Iterator
@@ -291,71 +292,80 @@ def _analyze(
     frames = _frames_ahead(source, analyzer, prefetch=prefetch)
     unit = {"rot2": "px^2", "yaw": "px"}.get(params.task, "px^m")
     write_s = 0.0
+    held = _HeldSignals()
     try:
-        with (
-            _segment_tables(run_dir, schedule) as tables,
-            _maybe_overlay(run_dir, source, overlay) as ovl,
-            _opencv_threads(1 if isinstance(frames, ForkPrefetcher) else None),
-        ):
-            for frame_index, time_s, frame, prepared in frames:
-                result = analyzer.process(frame, prepared.position, time_s, source_frame=frame_index, prepared=prepared)
-                t0 = time.perf_counter()
-                foa_rows, overall_row, removed_rows = frame_rows(result)
-                seg = tables[result.segment]
-                seg.write(FOAS, foa_rows)
-                seg.write(OVERALL, [overall_row])
-                seg.write(REMOVED, removed_rows)
-                if ovl is not None:
-                    ovl.write(frame, **result_annotation(result, (camera.cx, camera.cy), unit=unit))
-                write_s += time.perf_counter() - t0
-                record.add(result.segment, time_s, result.classified, len(foa_rows), len(removed_rows))
-                if on_progress is not None:
-                    on_progress(record.counts["frames_analyzed"], expected)
-            if record.counts["frames_analyzed"] == 0:
-                raise InputError(f"{video}: no frame could be decoded")
-            for t in tables.values():
-                t.commit()
-    except (KeyboardInterrupt, Interrupted) as exc:
-        record.finish(STATUS_INTERRUPTED, error="interrupted")
-        raise Interrupted(f"{video}: interrupted; {run_dir} is marked interrupted") from exc
-    except PgvError as exc:
-        record.finish(STATUS_FAILED, error=str(exc))
-        raise
-    except DecodingProcessLost as exc:  # analyze_video redoes the run in a thread
-        record.finish(STATUS_FAILED, error=str(exc))
-        raise
-    except OSError as exc:  # the only files written here are the run folder's (a full disk, a lost mount)
-        record.finish(STATUS_FAILED, error=str(exc))
-        raise InputError(f"cannot write to output folder {run_dir}: {exc.strerror or exc}") from None
-    except Exception as exc:
-        record.finish(STATUS_FAILED, error=repr(exc))
-        raise
-    mode = "thread" if isinstance(frames, Prefetcher) else "none"
-    prefetch_record: dict[str, Any] = {"mode": mode, "frames_attended_ahead": 0}
-    if isinstance(frames, ForkPrefetcher):  # the child decoded and prepared: its counts are the run's
-        counters, child_timings, attended = frames.summary
-        source.restore_counters(counters)
-        analyzer.timings["prepare"] = child_timings["prepare"]
-        for stage in ("attention", "superpixels"):  # the frames the child attended, with those attended here
-            analyzer.timings[stage] += child_timings[stage]
-        prefetch_record = {
-            "mode": "process",
-            "frames_attended_ahead": attended,
-            **{f"{stage}_ahead_s": round(child_timings[stage], 4) for stage in ("attention", "superpixels")},
-        }
-    record.manifest["prefetch"] = prefetch_record
-    record.warnings.extend(notes)
-    record.warnings.extend(source.warnings())
-    record.warnings.extend(analyzer.warnings())
-    record.warnings.extend(
-        f"segment {seg.index} has no analyzed frame" for seg in schedule.segments if seg.index not in record.times
-    )
-    timings = {f"{k}_s": round(v, 4) for k, v in analyzer.timings.items()}
-    timings.update(decode_s=round(source.decode_s, 4), write_s=round(write_s, 4))
-    if isinstance(frames, (Prefetcher, ForkPrefetcher)):  # decoding ran ahead: what of it the analysis waited for
-        timings["decode_wait_s"] = round(frames.wait_s, 4)
-    record.manifest["input"].update(decode_failures=source.decode_failures, frames_decoded=source.frames_decoded)
-    seconds = record.finish(STATUS_COMPLETE, timings=timings)
+        try:
+            with (
+                _segment_tables(run_dir, schedule) as tables,
+                _maybe_overlay(run_dir, source, overlay) as ovl,
+                _opencv_threads(1 if isinstance(frames, ForkPrefetcher) else None),
+            ):
+                for frame_index, time_s, frame, prepared in frames:
+                    result = analyzer.process(
+                        frame, prepared.position, time_s, source_frame=frame_index, prepared=prepared
+                    )
+                    t0 = time.perf_counter()
+                    foa_rows, overall_row, removed_rows = frame_rows(result)
+                    seg = tables[result.segment]
+                    seg.write(FOAS, foa_rows)
+                    seg.write(OVERALL, [overall_row])
+                    seg.write(REMOVED, removed_rows)
+                    if ovl is not None:
+                        ovl.write(frame, **result_annotation(result, (camera.cx, camera.cy), unit=unit))
+                    write_s += time.perf_counter() - t0
+                    record.add(result.segment, time_s, result.classified, len(foa_rows), len(removed_rows))
+                    if on_progress is not None:
+                        on_progress(record.counts["frames_analyzed"], expected)
+                if record.counts["frames_analyzed"] == 0:
+                    raise InputError(f"{video}: no frame could be decoded")
+                held.hold()  # from the first rename on, the run completes (or fails) before a signal is acted on
+                for t in tables.values():
+                    t.commit()
+        except (KeyboardInterrupt, Interrupted) as exc:
+            record.finish(STATUS_INTERRUPTED, error="interrupted")
+            raise Interrupted(f"{video}: interrupted; {run_dir} is marked interrupted") from exc
+        except PgvError as exc:
+            record.finish(STATUS_FAILED, error=str(exc))
+            raise
+        except DecodingProcessLost as exc:  # analyze_video redoes the run in a thread
+            record.finish(STATUS_FAILED, error=str(exc))
+            raise
+        except OSError as exc:  # the only files written here are the run folder's (a full disk, a lost mount)
+            record.finish(STATUS_FAILED, error=str(exc))
+            raise InputError(f"cannot write to output folder {run_dir}: {exc.strerror or exc}") from None
+        except Exception as exc:
+            record.finish(STATUS_FAILED, error=repr(exc))
+            raise
+        mode = "thread" if isinstance(frames, Prefetcher) else "none"
+        prefetch_record: dict[str, Any] = {"mode": mode, "frames_attended_ahead": 0}
+        if isinstance(frames, ForkPrefetcher):  # the child decoded and prepared: its counts are the run's
+            counters, child_timings, attended = frames.summary
+            source.restore_counters(counters)
+            analyzer.timings["prepare"] = child_timings["prepare"]
+            for stage in ("attention", "superpixels"):  # the frames the child attended, with those attended here
+                analyzer.timings[stage] += child_timings[stage]
+            prefetch_record = {
+                "mode": "process",
+                "frames_attended_ahead": attended,
+                **{f"{stage}_ahead_s": round(child_timings[stage], 4) for stage in ("attention", "superpixels")},
+            }
+        record.manifest["prefetch"] = prefetch_record
+        record.warnings.extend(notes)
+        record.warnings.extend(source.warnings())
+        record.warnings.extend(analyzer.warnings())
+        record.warnings.extend(
+            f"segment {seg.index} has no analyzed frame" for seg in schedule.segments if seg.index not in record.times
+        )
+        timings = {f"{k}_s": round(v, 4) for k, v in analyzer.timings.items()}
+        timings.update(decode_s=round(source.decode_s, 4), write_s=round(write_s, 4))
+        if isinstance(frames, (Prefetcher, ForkPrefetcher)):  # decoding ran ahead: what of it the analysis waited for
+            timings["decode_wait_s"] = round(frames.wait_s, 4)
+        record.manifest["input"].update(decode_failures=source.decode_failures, frames_decoded=source.frames_decoded)
+        seconds = record.finish(STATUS_COMPLETE, timings=timings)
+    finally:
+        held.release()
+    if held.received is not None:  # Ctrl-C or SIGTERM while the files were being put in place
+        raise Interrupted(f"{video}: interrupted as the run completed; {run_dir} is complete")
     n = record.counts["frames_analyzed"]
     return RunResult(str(video), str(run_dir), STATUS_COMPLETE, n, seconds, n / seconds if seconds > 0 else 0.0,
                      list(record.warnings))
@@ -364,6 +374,35 @@ def _analyze(
 _PREFETCH = ("auto", "process", "thread", "none")
 #: Prepared frames waiting for the analysis from which the decoding process also computes the candidates.
 ATTEND_AHEAD_LEAD = 2
+class _HeldSignals:
+    """SIGINT and SIGTERM held back while a run puts its files in place (main thread only; elsewhere a no-op).
+
+    An interrupt between renaming the tables and writing the ``complete`` manifest would otherwise leave final
+    tables under a ``running`` manifest. Held, it is recorded in :attr:`received` and acted on once the run is
+    complete (or has failed).
+    """
+
+    def __init__(self) -> None:
+        self.received: int | None = None
+        self._previous: dict[int, Any] = {}
+
+    def hold(self) -> None:
+        """Record the signals instead of acting on them, until :meth:`release`."""
+        if threading.current_thread() is not threading.main_thread() or self._previous:
+            return
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            self._previous[signum] = signal.signal(signum, self._record)
+
+    def release(self) -> None:
+        """Restore the handlers that :meth:`hold` replaced."""
+        for signum, handler in self._previous.items():
+            signal.signal(signum, signal.SIG_DFL if handler is None else handler)
+        self._previous.clear()
+
+    def _record(self, signum: int, frame: object) -> None:
+        self.received = signum
+
+
 #: Frames as the run loop takes them: ``(frame index, time_s, full frame or None, prepared frame)``.
 _Ahead = tuple[int, float, Any, PreparedFrame]
 

@@ -130,3 +130,32 @@ def test_sigkill_leaves_the_run_marked_running_and_force_redoes_it(dive, referen
     assert check_run_folder(run)["status"] == "complete"
     assert tables_of(run) == reference
     assert not list(run.glob("segment_*/.*"))
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_while_the_run_finishes_leaves_it_complete(tmp_path, monkeypatch, signum):
+    """An interrupt after the tables have their final names and before the manifest says so is held until then."""
+    from perceptibility.params import AnalysisParams
+    from pgv.errors import Interrupted
+    from reports.run import analyze_video
+    from reports.video import VideoSource
+
+    sample = Path(__file__).resolve().parents[1] / "sample_data" / "reef_approach.mp4"
+    warnings = VideoSource.warnings
+    sent = []
+
+    def warnings_and_signal(self):  # called once the tables are in place, before the manifest is complete
+        if not sent:
+            sent.append(signum)
+            signal.raise_signal(signum)
+        return warnings(self)
+
+    previous = signal.getsignal(signum)
+    monkeypatch.setattr(VideoSource, "warnings", warnings_and_signal)
+    with pytest.raises(Interrupted, match="interrupted as the run completed"):
+        analyze_video(sample, tmp_path / "run", AnalysisParams(end=30))
+    assert sent == [signum]
+    manifest = json.loads((tmp_path / "run" / MANIFEST_NAME).read_text())
+    assert manifest["status"] == "complete" and manifest["counts"]["frames_analyzed"] == 30
+    assert check_run_folder(tmp_path / "run") is not None
+    assert signal.getsignal(signum) == previous  # the handlers are restored
