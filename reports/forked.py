@@ -62,7 +62,7 @@ CHILD_CV_THREADS = 1
 
 
 class DecodingProcessLost(ChildProcessError):
-    """The child died without ending its stream, or sent nothing for ``stall_s`` seconds (it was then killed)."""
+    """The child could not be started, died without ending its stream, or sent nothing for ``stall_s`` seconds."""
 _F_SETPIPE_SZ = 1031  # fcntl.F_SETPIPE_SZ (Linux), not exported by the fcntl module before Python 3.10 on all builds
 
 
@@ -144,12 +144,19 @@ class ForkPrefetcher(Generic[T]):
         _grow_pipe(write_fd, self.pipe_bytes)
         threads = cv2.getNumThreads()
         cv2.setNumThreads(CHILD_CV_THREADS)
+        pid = -1
         try:
             with warnings.catch_warnings():
                 # Python >= 3.12 warns when a process with threads forks. The child touches no lock another thread
                 # may hold: it opens its own decoder, computes, writes to its pipe and leaves with os._exit.
                 warnings.simplefilter("ignore", DeprecationWarning)
                 pid = os.fork()
+        except OSError as exc:  # out of processes or memory: the caller may decode another way
+            os.close(read_fd)
+            os.close(write_fd)
+            self._taken.close()
+            self._taken = None
+            raise DecodingProcessLost(f"cannot start the decoding process ({exc.strerror or exc})") from None
         finally:
             if pid != 0:
                 cv2.setNumThreads(threads)

@@ -243,3 +243,16 @@ def test_a_run_whose_decoding_process_dies_is_redone_in_a_thread_with_a_warning(
     assert manifest["warnings"] == result.warnings
     for table in sorted((tmp_path / "reference").glob("segment_*/*.csv")):
         assert (tmp_path / "run" / table.relative_to(tmp_path / "reference")).read_bytes() == table.read_bytes()
+
+
+def test_a_decoding_process_that_cannot_start_is_an_error_and_a_run_then_decodes_in_a_thread(tmp_path, monkeypatch):
+    def no_fork():
+        raise BlockingIOError(11, "Resource temporarily unavailable")
+
+    monkeypatch.setattr(os, "fork", no_fork)
+    with pytest.raises(DecodingProcessLost, match="cannot start the decoding process"):
+        list(ForkPrefetcher(lambda: range(3)))
+    result = analyze_video(SAMPLE_VIDEO, tmp_path / "run", AnalysisParams(end=10), prefetch="process")
+    assert result.status == "complete" and result.frames == 10
+    assert any("cannot start the decoding process" in w for w in result.warnings)
+    assert json.loads((tmp_path / "run" / "run.json").read_text())["prefetch"]["mode"] == "thread"
