@@ -168,30 +168,26 @@ class ForkPrefetcher(Generic[T]):
         self.child_pid = pid
         ended = False
         try:
-            with os.fdopen(read_fd, "rb", buffering=0) as pipe:
-                while True:
-                    t0 = time.perf_counter()
-                    message = _receive(pipe.fileno(), self.stall_s)
-                    self.wait_s += time.perf_counter() - t0
-                    if message is None:
-                        status = _reap(pid, grace_s=_EXIT_GRACE_S)
-                        ended = True
-                        raise DecodingProcessLost(f"the decoding process ended unexpectedly ({_describe(status)})")
-                    kind, payload = message
-                    if kind == _ITEM:
-                        taken += 1
-                        _COUNT.pack_into(self._taken, 0, taken)
-                        yield pickle.loads(payload)
-                    elif kind == _END:
-                        self.summary = pickle.loads(payload)
-                        _reap(pid, grace_s=_EXIT_GRACE_S)
-                        ended = True
-                        return
-                    else:
-                        _reap(pid, grace_s=_EXIT_GRACE_S)
-                        ended = True
-                        raise pickle.loads(payload)
+            while True:
+                t0 = time.perf_counter()
+                message = _receive(read_fd, self.stall_s)
+                self.wait_s += time.perf_counter() - t0
+                if message is not None and message[0] == _ITEM:
+                    taken += 1
+                    _COUNT.pack_into(self._taken, 0, taken)
+                    yield pickle.loads(message[1])
+                    continue
+                status = _reap(pid, grace_s=_EXIT_GRACE_S)  # the stream has ended, one way or another
+                ended = True
+                if message is None:
+                    raise DecodingProcessLost(f"the decoding process ended unexpectedly ({_describe(status)})")
+                kind, payload = message
+                if kind == _END:
+                    self.summary = pickle.loads(payload)
+                    return
+                raise pickle.loads(payload)
         finally:
+            os.close(read_fd)
             if not ended:  # stopped early: the child's work is not wanted
                 _kill(pid)
             self.child_pid = None

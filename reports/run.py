@@ -336,20 +336,7 @@ def _analyze(
         except Exception as exc:
             record.finish(STATUS_FAILED, error=repr(exc))
             raise
-        mode = "thread" if isinstance(frames, Prefetcher) else "none"
-        prefetch_record: dict[str, Any] = {"mode": mode, "frames_attended_ahead": 0}
-        if isinstance(frames, ForkPrefetcher):  # the child decoded and prepared: its counts are the run's
-            counters, child_timings, attended = frames.summary
-            source.restore_counters(counters)
-            analyzer.timings["prepare"] = child_timings["prepare"]
-            for stage in ("attention", "superpixels"):  # the frames the child attended, with those attended here
-                analyzer.timings[stage] += child_timings[stage]
-            prefetch_record = {
-                "mode": "process",
-                "frames_attended_ahead": attended,
-                **{f"{stage}_ahead_s": round(child_timings[stage], 4) for stage in ("attention", "superpixels")},
-            }
-        record.manifest["prefetch"] = prefetch_record
+        record.manifest["prefetch"] = _take_prefetch_summary(frames, source, analyzer)
         record.warnings.extend(notes)
         record.warnings.extend(source.warnings())
         record.warnings.extend(analyzer.warnings())
@@ -374,6 +361,8 @@ def _analyze(
 _PREFETCH = ("auto", "process", "thread", "none")
 #: Prepared frames waiting for the analysis from which the decoding process also computes the candidates.
 ATTEND_AHEAD_LEAD = 2
+
+
 class _HeldSignals:
     """SIGINT and SIGTERM held back while a run puts its files in place (main thread only; elsewhere a no-op).
 
@@ -433,28 +422,44 @@ def _frames_ahead(source: VideoSource, analyzer: Analyzer, *, prefetch: str) -> 
     # A fork while other threads run (a threaded Dask worker, an embedding application) could copy a lock one of
     # them holds into the child, so "auto" forks only a single-threaded process.
     alone = threading.active_count() == 1
+    in_turn = ((f.index, f.time_s, f.image, analyzer.prepare(f.image, position)) for position, f in enumerate(source))
     if prefetch == "none":  # decode and prepare in the loop itself
-        return ((f.index, f.time_s, f.image, analyzer.prepare(f.image, position)) for position, f in enumerate(source))
+        return in_turn
     if prefetch == "thread" or not fork_available() or (prefetch == "auto" and not alone):
-        return Prefetcher(
-            (f.index, f.time_s, f.image, analyzer.prepare(f.image, position)) for position, f in enumerate(source)
-        )
+        return Prefetcher(in_turn)
+    attended = 0
 
     def produce() -> Iterator[_Ahead]:
+        nonlocal attended
         source.decoder_threads = decoder_threads()
         for position, f in enumerate(source):
             prepared = analyzer.prepare(f.image, position)
             if frames.lead() >= ATTEND_AHEAD_LEAD:  # the analysis is the slower side: take its attention on
                 prepared = analyzer.attend(prepared)
-                attended[0] += 1
+                attended += 1
             yield f.index, f.time_s, None, prepared
 
     def finish() -> tuple[dict[str, Any], dict[str, float], int]:
-        return source.counters(), dict(analyzer.timings), attended[0]
+        return source.counters(), dict(analyzer.timings), attended
 
-    attended = [0]
     frames: ForkPrefetcher[_Ahead] = ForkPrefetcher(produce, finish=finish)
     return frames
+
+
+def _take_prefetch_summary(frames: Iterable[_Ahead], source: VideoSource, analyzer: Analyzer) -> dict[str, Any]:
+    """run.json's ``prefetch`` record; a decoding process's counters and stage times become the run's."""
+    if not isinstance(frames, ForkPrefetcher):
+        return {"mode": "thread" if isinstance(frames, Prefetcher) else "none", "frames_attended_ahead": 0}
+    counters, child_timings, attended = frames.summary
+    source.restore_counters(counters)
+    analyzer.timings["prepare"] = child_timings["prepare"]
+    for stage in ("attention", "superpixels"):  # the frames the child attended, with those attended here
+        analyzer.timings[stage] += child_timings[stage]
+    return {
+        "mode": "process",
+        "frames_attended_ahead": attended,
+        **{f"{stage}_ahead_s": round(child_timings[stage], 4) for stage in ("attention", "superpixels")},
+    }
 
 
 @contextlib.contextmanager
