@@ -73,6 +73,7 @@ __all__ = [
     "classify_rows",
     "frames_to_exit",
     "identity_switches",
+    "is_positive_count",
     "on_target",
     "polygon_centroid",
     "precision_recall",
@@ -125,6 +126,14 @@ def _previous_report(frames: NDArray[np.int64], ids: NDArray[np.int64], back: in
     rank_back = np.arange(order.size) - np.minimum(position, back)
     partner[order[has]] = order[rank_back[has]]
     return partner
+
+
+def is_positive_count(value: object) -> bool:
+    """Whether ``value`` is a whole number ``>= 1`` (an int, or a float such as 10.0; never a bool)."""
+    try:
+        return not isinstance(value, bool) and int(value) == value and value >= 1  # type: ignore[call-overload,operator]
+    except (TypeError, ValueError, OverflowError):
+        return False
 
 
 def track_errors(
@@ -260,7 +269,7 @@ def frames_to_exit(
     ValueError
         If ``horizon`` is not a positive integer, or the rows are malformed.
     """
-    if isinstance(horizon, bool) or int(horizon) != horizon or horizon < 1:
+    if not is_positive_count(horizon):
         raise ValueError(f"horizon must be a positive number of frames, got {horizon!r}")
     horizon = int(horizon)
     f, p, _ = _rows(frames, xy)
@@ -311,7 +320,7 @@ def velocity_frames_to_exit(
     ValueError
         If ``window`` is not a positive integer, or the rows are malformed.
     """
-    if isinstance(window, bool) or int(window) != window or window < 1:
+    if not is_positive_count(window):
         raise ValueError(f"window must be a positive number of reports, got {window!r}")
     f, p, i = _rows(frames, xy, ids)
     previous = _previous_report(f, i, int(window))

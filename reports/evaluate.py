@@ -42,6 +42,7 @@ from perceptibility.evaluation import (
     classify_rows,
     frames_to_exit,
     identity_switches,
+    is_positive_count,
     on_target,
     prediction_scores,
     target_offsets,
@@ -233,11 +234,11 @@ def evaluate_run(
     UsageError
         For a bad horizon, task, tolerance or window.
     """
-    if isinstance(horizon, bool) or int(horizon) != horizon or horizon < 1:
+    if not is_positive_count(horizon):
         raise UsageError(f"the horizon K must be a positive number of frames, got {horizon!r}")
     if not (math.isfinite(switch_tolerance_px) and switch_tolerance_px > 0):
         raise UsageError(f"the identity-switch tolerance must be a positive pixel count, got {switch_tolerance_px!r}")
-    if isinstance(velocity_window, bool) or int(velocity_window) != velocity_window or velocity_window < 1:
+    if not is_positive_count(velocity_window):
         raise UsageError(f"the velocity window must be a positive number of reports, got {velocity_window!r}")
     if task is not None and task not in TASKS:
         raise UsageError(f"task must be one of {', '.join(TASKS)}; got {task!r}")
