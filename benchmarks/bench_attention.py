@@ -1,4 +1,4 @@
-"""Per-frame cost of attention, superpixels and FOA tracking (SPEC §12), in milliseconds per stage.
+"""Per-frame cost of attention, superpixels and FOA tracking (design §12), in milliseconds per stage.
 
 Frames come from the real aquarium clip (``../shared/real``) resized to each size, or from a seeded synthetic
 textured scene when the clip is absent; they are decoded before timing. For each frame size and mask scale
@@ -65,7 +65,7 @@ def load_frames(n: int, size: tuple[int, int]) -> list[np.ndarray]:
 
 
 def mask_box(width: int, height: int, scale: float) -> tuple[int, int, int, int]:
-    """The centred mask of sides ``scale · (W, H)`` (as perceptibility.mask does)."""
+    """The centred mask of sides ``scale · (W, H)`` (as pgv.perceptibility.mask does)."""
     w, h = max(1, round(scale * width)), max(1, round(scale * height))
     x0, y0 = (width - w) // 2, (height - h) // 2
     return x0, y0, x0 + w, y0 + h
@@ -75,10 +75,10 @@ def bench(frames: list[np.ndarray], scale: float) -> dict[str, float]:
     """Median milliseconds per stage over ``frames`` with the mask at ``scale``."""
     from skimage.segmentation import slic
 
-    from perceptibility.attention import downsample, lab_for_attention, processing_size, saliency_from_lab
-    from perceptibility.params import AttentionParams, SuperpixelParams
-    from perceptibility.superpixels import find_candidates
-    from perceptibility.tracking import FoaTracker
+    from pgv.perceptibility.attention import downsample, lab_for_attention, processing_size, saliency_from_lab
+    from pgv.perceptibility.params import AttentionParams, SuperpixelParams
+    from pgv.perceptibility.superpixels import find_candidates
+    from pgv.perceptibility.tracking import FoaTracker
 
     attention, superpixels = AttentionParams(), SuperpixelParams()
     tracker = FoaTracker()

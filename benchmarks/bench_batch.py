@@ -1,4 +1,4 @@
-"""Benchmark: ``pgv batch --jobs 2`` against ``--jobs 1`` (SPEC §12 target: >= 1.7x the throughput on 2 cores).
+"""Benchmark: ``pgv batch --jobs 2`` against ``--jobs 1`` (design §12 target: >= 1.7x the throughput on 2 cores).
 
 Renders two synthetic dives (640 x 360, 30 s) and copies them into an archive of 32 videos in a temporary folder
 (each copy is analyzed in full; copying only saves rendering time), then times the whole command, as a user runs it,

@@ -1,4 +1,4 @@
-"""Peak memory of ``pgv analyze`` on a dive and on one 10× longer (SPEC §12: the ratio must be at most 1.1).
+"""Peak memory of ``pgv analyze`` on a dive and on one 10× longer (design §12: the ratio must be at most 1.1).
 
 Each run is a fresh ``python -m pgv analyze`` subprocess at default settings; its peak resident set size is the
 kernel's ``ru_maxrss`` of that one child (``os.wait4``). The dives are ``pgv simulate`` renders (default
@@ -22,7 +22,7 @@ from pathlib import Path
 
 from dive_cache import DEFAULT_CACHE, cached_dive
 
-#: SPEC §12: peak RSS on the longer dive at most this multiple of the shorter one's.
+#: design §12: peak RSS on the longer dive at most this multiple of the shorter one's.
 TARGET_RATIO = 1.1
 
 

@@ -1,10 +1,10 @@
-"""Benchmark: fast vs naive leave-one-out and greedy selection (SPEC §12; paper Section IV-A, Eq. 4, Eq. 5).
+"""Benchmark: fast vs naive leave-one-out and greedy selection (design §12; paper Section IV-A, Eq. 4, Eq. 5).
 
-Times both methods of :func:`perceptibility.leave_one_out` and :func:`perceptibility.greedy_select` on random points
-of a 1280 x 720 image, for tasks ``rot2`` and ``full6`` and n = 10, 50, 200, 1000, checks that they agree (values to
-1e-9 relative, selections identical) and prints a table. Each time is the best of several repetitions (fewer for
-the slow naive runs). Exit status 1 when the methods disagree or when fast leave-one-out at n = 200 is less than
-50x faster than naive (SPEC §12).
+Times both methods of :func:`pgv.perceptibility.leave_one_out` and :func:`pgv.perceptibility.greedy_select` on random
+points of a 1280 x 720 image, for tasks ``rot2`` and ``full6`` and n = 10, 50, 200, 1000, checks that they agree
+(values to 1e-9 relative, selections identical) and prints a table. Each time is the best of several repetitions
+(fewer for the slow naive runs). Exit status 1 when the methods disagree or when fast leave-one-out at n = 200 is less
+than 50x faster than naive (design §12).
 
 Run: ``.venv/bin/python benchmarks/bench_perceptibility.py`` (about half a minute).
 """
@@ -17,7 +17,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from perceptibility import Camera, greedy_select, leave_one_out
+from pgv.perceptibility import Camera, greedy_select, leave_one_out
 
 SIZES = (10, 50, 200, 1000)
 TASK_NAMES = ("rot2", "full6")
@@ -99,7 +99,7 @@ def main() -> int:
             print(row, flush=True)
             failures += case_failures
     print()
-    print(f"target (SPEC §12): fast leave-one-out >= {TARGET_SPEEDUP:.0f}x naive at n = {TARGET_N}, identical results")
+    print(f"target (§12): fast leave-one-out >= {TARGET_SPEEDUP:.0f}x naive at n = {TARGET_N}, identical results")
     for failure in failures:
         print(f"FAIL: {failure}")
     print("PASS" if not failures else f"{len(failures)} failure(s)")

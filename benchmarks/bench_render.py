@@ -4,7 +4,7 @@ For each frame size, builds the default simulation (seed 7) and times, on one Op
 
 * scene generation (once per dive),
 * rendering alone: ``DiveRenderer.render`` along the default 12 s approach,
-* rendering plus mp4v encoding (``reports.video.VideoWriter``, written to a temporary folder),
+* rendering plus mp4v encoding (``pgv.video.source.VideoWriter``, written to a temporary folder),
 
 and prints a table in frames per second. Each rate is over the whole approach (far frames and close ones cost
 about the same). Exit status 1 when rendering alone at 640 x 360 is below 30 frames/s.
@@ -21,8 +21,8 @@ from pathlib import Path
 
 import cv2
 
-from perceptibility.synthetic import DiveSimulator, SimulationParams
-from reports.video import VideoWriter
+from pgv.synthetic import DiveSimulator, SimulationParams
+from pgv.video.source import VideoWriter
 
 SIZES = ((640, 360), (1280, 720))
 FPS, SEED = 20.0, 7

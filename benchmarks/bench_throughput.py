@@ -1,4 +1,4 @@
-"""Throughput of ``pgv analyze`` against decoding alone and a plain OpenCV KLT tracker (SPEC §12), with accuracy.
+"""Throughput of ``pgv analyze`` against decoding alone and a plain OpenCV KLT tracker (design §12), with accuracy.
 
 On a generated dive (default 1280 × 720, 20 s at 20 frames/s, seed 3; rendered once by ``pgv simulate`` and cached,
 see :mod:`dive_cache`) one run of this script measures, in interleaved rounds so that load from other processes
@@ -8,16 +8,16 @@ falls on all three alike:
 * **KLT**: a plain OpenCV tracking pipeline at full resolution: decode, ``cvtColor`` to grey,
   ``goodFeaturesToTrack`` (``--corners`` corners, quality 0.01, spacing 10 px) every ``--redetect`` frames and
   ``calcOpticalFlowPyrLK`` (OpenCV's defaults: 21 × 21 window, 3 pyramid levels) every frame;
-* **pgv**: :func:`reports.run.analyze_video` at default settings into a temporary run folder, which is all that
+* **pgv**: :func:`pgv.run.analyze_video` at default settings into a temporary run folder, which is all that
   ``pgv analyze`` does after start-up: claim the folder, hash the input, decode, analyze, write and commit. By
-  default it decodes in a forked child process (:mod:`reports.forked`), which also attends to the frames while the
+  default it decodes in a forked child process (:mod:`pgv.video.forked`), which also attends to the frames while the
   analysis lags behind it; the per-stage table shows both processes' stages, the child's marked ``[background]``.
 
 It prints each one's frames/s (median over the rounds), the ratios pgv/decode and pgv/KLT (median of the
-per-round ratios, each round's three measurements being seconds apart) against the SPEC §12 targets, where pgv's
+per-round ratios, each round's three measurements being seconds apart) against the design §12 targets, where pgv's
 time goes per stage (from the run manifest of the median round), and the accuracy of the analysis: for each
 segment, the fraction of FOA rows on the target and the median 10-frame drift
-(:func:`perceptibility.metrics.lagged_drift`), on the benchmark dive and on the bundled sample (acceptance:
+(:func:`pgv.evaluation.metrics.lagged_drift`), on the benchmark dive and on the bundled sample (acceptance:
 segments 2 and 3 at least 90% and at most 3 px). ``--json`` saves the results; ``--before`` prints a saved run's
 beside them (e.g. one made on the code before a change, with ``PYTHONPATH`` pointing at that checkout).
 
@@ -45,15 +45,15 @@ import numpy as np
 import pandas as pd
 from dive_cache import DEFAULT_CACHE, cached_dive
 
-from perceptibility.evaluation import on_target
-from perceptibility.metrics import lagged_drift
-from perceptibility.params import AnalysisParams
-from reports.run import analyze_video
-from reports.tables import FOAS
-from reports.truth import read_truth, truth_path_for
+from pgv.evaluation.labels import on_target
+from pgv.evaluation.metrics import lagged_drift
+from pgv.perceptibility.params import AnalysisParams
+from pgv.reports.tables import FOAS
+from pgv.run import analyze_video
+from pgv.synthetic.truth import read_truth, truth_path_for
 
 SAMPLE = Path(__file__).resolve().parents[1] / "sample_data" / "reef_approach.mp4"
-#: SPEC §12: pgv at least this fraction of decode-only frames/s, and at least the KLT pipeline's.
+#: design §12: pgv at least this fraction of decode-only frames/s, and at least the KLT pipeline's.
 TARGET_VS_DECODE = 0.5
 TARGET_VS_KLT = 1.0
 #: Acceptance of the analyzer (issue 4), checked on segments 2 and 3.
@@ -199,7 +199,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
 def _stages_ms(timings: dict[str, Any], frames: int) -> dict[str, float]:
     """Milliseconds per frame of each manifest timing, plus what no stage accounts for and the wall total.
 
-    Decode and prepare ran in the background (a thread or the decoding process, see ``reports.run``), and with
+    Decode and prepare ran in the background (a thread or the decoding process, see ``pgv.run``), and with
     the decoding process part of attention and superpixels ran there too: ``attention_s`` and ``superpixels_s``
     here are what ran in the analysis, ``*_ahead_s`` what ran in the decoding process.
     """
@@ -292,7 +292,7 @@ def main() -> None:
     parser.add_argument("--redetect", type=int, default=10, help="KLT re-detection interval, frames (default 10)")
     parser.add_argument("--cache", type=Path, default=DEFAULT_CACHE, help=f"dive cache (default {DEFAULT_CACHE})")
     parser.add_argument("--prefetch", choices=("auto", "process", "thread", "none"), default="auto",
-                        help="where pgv decodes ahead (reports.run.analyze_video; default auto, as pgv analyze)")
+                        help="where pgv decodes ahead (pgv.run.analyze_video; default auto, as pgv analyze)")
     parser.add_argument("--json", type=Path, help="also save the results to this JSON file")
     parser.add_argument("--before", type=Path, help="JSON of an earlier run to print beside this one")
     args = parser.parse_args()

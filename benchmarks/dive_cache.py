@@ -14,7 +14,7 @@ import tempfile
 from pathlib import Path
 
 from pgv import __version__
-from reports.truth import truth_path_for
+from pgv.synthetic.truth import truth_path_for
 
 __all__ = ["DEFAULT_CACHE", "cached_dive"]
 

@@ -1,24 +1,28 @@
-"""``pgv analyze VIDEO...``: run the method on each video and write one run folder per video (SPEC §8, §11)."""
+"""``pgv analyze VIDEO...``: run the method on each video and write one run folder per video (design §8, §11)."""
 
 from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
-from cli import options as o
-from cli.config import load_config, resolve
-from cli.progress import Progress
-from cli.signals import terminate_as_interrupt
+from pgv.cli import options as o
+from pgv.cli.config import load_config, resolve
+from pgv.cli.progress import Progress
 from pgv.errors import Interrupted, PgvError, UsageError
-from reports.run import RunResult, analyze_video, default_run_dir
+from pgv.signals import terminate_as_interrupt
+
+if TYPE_CHECKING:
+    from pgv.run import RunResult
 
 __all__ = ["analyze"]
 
 
 def _run_dirs(videos: list[Path], out: Path | None) -> list[Path]:
+    from pgv.run import default_run_dir
+
     if len(videos) == 1:
         return [out if out is not None else default_run_dir(videos[0])]
     stems = [v.stem for v in videos]
@@ -57,12 +61,14 @@ def analyze(
     quiet: o.Quiet = False,
 ) -> int:
     """Analyze dive videos: attention, FOA tracking, hull classification, servo; one run folder per video."""
+    from pgv.run import RunResult, analyze_video
+
     given = {
         "foas": foas, "rule": rule, "task": task, "depth": depth, "hfov": hfov, "focal": focal,
         "segments": segments, "scales": scales, "growth": growth, "stride": stride, "start": start, "end": end,
         "kp": kp, "kd": kd, "overlay": overlay,
     }
-    options = resolve(given, load_config(config, "analyze"), set(o.ANALYSIS_OPTIONS), str(config))
+    options = resolve(given, load_config(config, "analyze"), set(o.ANALYSIS_OPTIONS | {'overlay'}), str(config))
     params = o.build_params(options)
     run_dirs = _run_dirs(videos, out)
     results: list[RunResult] = []

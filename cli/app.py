@@ -1,12 +1,16 @@
 """The typer application behind ``pgv`` and ``python -m pgv``.
 
-Every command module registers one command here. Errors never surface as tracebacks: :class:`PgvGroup`
-turns them into one line on stderr and the exit code of SPEC §11 (0 success, 1 an input failed,
-2 usage error, 130 interrupted). Set ``PGV_DEBUG=1`` to see the traceback of an unexpected error.
+Commands are loaded lazily: :data:`COMMANDS` names each command's module and its line in ``pgv --help``, and a
+command's module is imported only when that command runs (or its help, or its completion, is asked for), so
+``pgv --help``, ``pgv --version`` and a usage error cost little more than importing typer (docs/design.md §11;
+``benchmarks/bench_startup.py``). Errors never surface as tracebacks: :class:`PgvGroup` turns them into one line
+on stderr and the exit code of design §11 (0 success, 1 an input failed, 2 usage error, 130 interrupted). Set
+``PGV_DEBUG=1`` to see the traceback of an unexpected error.
 """
 
 from __future__ import annotations
 
+import importlib
 import os
 import sys
 import traceback
@@ -15,9 +19,18 @@ from typing import Annotated, Any
 import typer
 from typer.core import TyperGroup
 
-from cli import analyze, batch, evaluate, plot, simulate
-from pgv import __version__
 from pgv.errors import PgvError
+
+#: The commands, in the order ``pgv --help`` lists them: name -> (module under pgv.cli, its line in the listing).
+#: Each module defines a function of the command's name.
+COMMANDS: dict[str, tuple[str, str]] = {
+    "analyze": ("analyze", "Analyze dive videos: attention, FOA tracking, hull classification, servo; a run folder "
+                "per video."),
+    "plot": ("plot", "Draw a run's figures: the paper's Fig. 5-9 per segment, overall perceptibility and the servo."),
+    "batch": ("batch", "Analyze a dive archive in parallel: complete runs skipped, failures kept apart, a summary."),
+    "simulate": ("simulate", "Render a synthetic reef approach with its ground truth (open or closed loop)."),
+    "evaluate": ("evaluate", "Measure a run against its dive's truth: tracking, attention, exit prediction, servo."),
+}
 
 # Typer >= 0.20 vendors its own copy of click; take the exception classes from wherever typer's come from.
 _click = sys.modules[typer.BadParameter.__module__]
@@ -29,8 +42,27 @@ def _fail(message: str, code: int) -> None:
     sys.exit(code)
 
 
+def load_command(name: str) -> Any:
+    """The click command ``name``, built from its module (imported now)."""
+    module, short_help = COMMANDS[name]
+    function = getattr(importlib.import_module(f"pgv.cli.{module}"), name)
+    one = typer.Typer(add_completion=False, pretty_exceptions_enable=False, rich_markup_mode=None)
+    one.command(name, short_help=short_help)(function)
+    return typer.main.get_command(one)
+
+
 class PgvGroup(TyperGroup):
-    """Typer group whose ``main`` reports every failure as one line (also under ``CliRunner``)."""
+    """Typer group whose commands load lazily and whose ``main`` reports every failure as one line."""
+
+    def list_commands(self, ctx: Any) -> list[str]:
+        return list(COMMANDS)
+
+    def get_command(self, ctx: Any, cmd_name: str) -> Any:
+        return load_command(cmd_name) if cmd_name in COMMANDS else None
+
+    def format_commands(self, ctx: Any, formatter: Any) -> None:
+        with formatter.section("Commands"):  # from the table: listing the commands imports none of them
+            formatter.write_dl([(name, line) for name, (_, line) in COMMANDS.items()])
 
     def main(self, *args: Any, standalone_mode: bool = True, **kwargs: Any) -> Any:
         try:
@@ -62,19 +94,16 @@ app = typer.Typer(
     name="pgv",
     help="Analyze underwater dive videos: visual attention, FOA tracking, motion-perceptibility classification.",
     no_args_is_help=True,
-    add_completion=False,
     pretty_exceptions_enable=False,
     rich_markup_mode=None,
+    context_settings={"help_option_names": ["-h", "--help"]},
 )
-app.command("analyze")(analyze.analyze)
-app.command("plot")(plot.plot)
-app.command("batch")(batch.batch)
-app.command("simulate")(simulate.simulate)
-app.command("evaluate")(evaluate.evaluate)
 
 
 def _version(value: bool) -> None:
     if value:
+        from pgv._version import __version__
+
         typer.echo(f"pgv {__version__}")
         raise typer.Exit()
 

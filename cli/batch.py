@@ -1,7 +1,7 @@
-"""``pgv batch ARCHIVE... --out DIR``: analyze a dive archive in parallel, resumably, one failure at a time (SPEC §11).
+"""``pgv batch ARCHIVE... --out DIR``: analyze a dive archive in parallel, resumably, one failure at a time (§11).
 
 Validates the options (command line > the ``[batch]`` table of ``--config`` > defaults), hands one plan
-(:func:`reports.batch.plan_batch`) to :func:`reports.batch.run_batch`, and reports: a progress line over the videos
+(:func:`pgv.batch.run.plan_batch`) to :func:`pgv.batch.run.run_batch`, and reports: a progress line over the videos
 (and the frames of those being analyzed) on stderr, the summary table on stderr and in ``DIR/batch_summary.csv``,
 and with ``--json`` the summary on stdout. Exit 0 when every video is complete or skipped, 1 when one failed, 130 when
 interrupted (finished runs stay complete; the same command again resumes).
@@ -12,26 +12,22 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from cli import options as o
-from cli.config import load_config, resolve
-from cli.progress import Progress
-from cli.signals import terminate_as_interrupt
+from pgv.batch import DEFAULT_PATTERNS, SCHEDULER_LOCAL
+from pgv.cli import options as o
+from pgv.cli.config import load_config, resolve
+from pgv.cli.progress import Progress
 from pgv.errors import Interrupted, UsageError
-from reports.batch import (
-    DEFAULT_PATTERNS,
-    SCHEDULER_LOCAL,
-    BatchPlan,
-    BatchResult,
-    plan_batch,
-    run_batch,
-    write_summary,
-)
-from reports.manifest import STATUS_FAILED, STATUS_INTERRUPTED
-from reports.run import RunResult
+from pgv.reports.manifest import STATUS_FAILED, STATUS_INTERRUPTED
+
+if TYPE_CHECKING:
+    from pgv.batch.plan import BatchPlan
+    from pgv.batch.run import BatchResult
+    from pgv.run import RunResult
+from pgv.signals import terminate_as_interrupt
 
 __all__ = ["batch"]
 
@@ -158,7 +154,10 @@ def batch(
     quiet: o.Quiet = False,
 ) -> int:
     """Analyze a dive archive in parallel: a run folder per video, complete runs skipped, failures kept apart."""
-    known = o.ANALYSIS_OPTIONS | BATCH_OPTIONS
+    from pgv.batch.plan import plan_batch
+    from pgv.batch.run import run_batch, write_summary
+
+    known = o.ANALYSIS_OPTIONS | BATCH_OPTIONS | {'overlay'}
     given = {name: value for name, value in locals().items() if name in known}  # parameters named as in a config
     if not archives and list_file is None:
         raise UsageError("give at least one ARCHIVE folder, or a list of videos with --list FILE")

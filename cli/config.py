@@ -10,7 +10,7 @@ either at the top level (shared by every command) or in a table named after the 
     rule = "contribution"
 
 Every command declares its options with a default of ``None``; :func:`resolve` fills in what the command
-line left unset from the file, then from the defaults of :mod:`perceptibility.params`.
+line left unset from the file, then from the defaults of :mod:`pgv.perceptibility.params`.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
-"""``pgv evaluate RUN TRUTH``: a run's FOAs, rules and servo measured against its dive's truth (SPEC §10).
+"""``pgv evaluate RUN TRUTH``: a run's FOAs, rules and servo measured against its dive's truth (design §10).
 
 Prints a table (or the JSON with ``--json``) on stdout and writes the JSON to ``RUN/evaluation.json`` (or ``--out``).
-The metrics are defined in :mod:`perceptibility.evaluation`, their aggregation in :mod:`reports.evaluate`.
+The metrics are defined in :mod:`pgv.evaluation.labels`, their aggregation in :mod:`pgv.evaluation.report`.
 """
 
 from __future__ import annotations
@@ -11,8 +11,8 @@ from typing import Annotated
 
 import typer
 
-from perceptibility.evaluation import DEFAULT_HORIZON_FRAMES, DEFAULT_SWITCH_TOLERANCE_PX, DEFAULT_VELOCITY_WINDOW
-from reports.evaluate import EVALUATION_NAME, evaluate_run, evaluation_json, format_report, write_evaluation
+from pgv.evaluation.defaults import DEFAULT_HORIZON_FRAMES, DEFAULT_SWITCH_TOLERANCE_PX, DEFAULT_VELOCITY_WINDOW
+from pgv.reports.layout import EVALUATION_NAME
 
 __all__ = ["evaluate"]
 
@@ -43,6 +43,8 @@ def evaluate(
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing on stderr but errors.")] = False,
 ) -> int:
     """Measure a run against its dive's truth: FOA tracking, attention, the rules' exit prediction, the servo."""
+    from pgv.evaluation.report import evaluate_run, evaluation_json, format_report, write_evaluation
+
     report = evaluate_run(run, truth, horizon=k, task=task, switch_tolerance_px=switch_px, velocity_window=window)
     written = write_evaluation(report, out if out is not None else run / EVALUATION_NAME)
     if as_json:

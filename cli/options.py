@@ -1,7 +1,7 @@
 """Command-line options shared by ``pgv analyze`` and ``pgv batch``, declared once.
 
 Every analysis option defaults to ``None`` ("not given") so that a config file can fill it in
-(:mod:`cli.config`); the real defaults live in :mod:`perceptibility.params` and are shown in the help.
+(:mod:`pgv.cli.config`); the real defaults live in :mod:`pgv.perceptibility.params` and are shown in the help.
 """
 
 from __future__ import annotations
@@ -11,8 +11,8 @@ from typing import Annotated, Any
 
 import typer
 
-from perceptibility.params import AnalysisParams, parse_boundaries, parse_scales
 from pgv.errors import UsageError
+from pgv.perceptibility.params import ANALYSIS_OPTIONS, AnalysisParams
 
 __all__ = ["ANALYSIS_OPTIONS", "build_params"]
 
@@ -53,11 +53,6 @@ Force = Annotated[bool, typer.Option("--force", help="Redo run folders that alre
 Json = Annotated[bool, typer.Option("--json", help="Print a JSON summary on stdout.")]
 Quiet = Annotated[bool, typer.Option("--quiet", "-q", help="No progress or summary on stderr.")]
 
-#: Names of the options that shape the analysis (accepted in config files too).
-ANALYSIS_OPTIONS = frozenset(
-    {"foas", "rule", "task", "depth", "hfov", "focal", "segments", "scales", "growth", "stride", "start", "end",
-     "kp", "kd", "pitch_kp", "pitch_kd", "overlay"}
-)
 
 
 def build_params(options: dict[str, Any]) -> AnalysisParams:
@@ -69,25 +64,6 @@ def build_params(options: dict[str, Any]) -> AnalysisParams:
         If a value is invalid (the message names the option).
     """
     try:
-        segments = options.get("segments")
-        scales = options.get("scales")
-        return AnalysisParams.from_options(
-            n_foas=options.get("foas"),
-            rule=options.get("rule"),
-            task=options.get("task"),
-            depth_m=options.get("depth"),
-            hfov_deg=options.get("hfov"),
-            focal_px=options.get("focal"),
-            boundaries=parse_boundaries(segments) if segments is not None else None,
-            scales=parse_scales(scales) if scales is not None else None,
-            growth=options.get("growth"),
-            stride=options.get("stride"),
-            start=options.get("start"),
-            end=options.get("end"),
-            yaw_kp=options.get("kp"),
-            yaw_kd=options.get("kd"),
-            pitch_kp=options.get("pitch_kp"),
-            pitch_kd=options.get("pitch_kd"),
-        )
+        return AnalysisParams.from_options(**{k: v for k, v in options.items() if k in ANALYSIS_OPTIONS})
     except (ValueError, TypeError) as exc:
         raise UsageError(str(exc)) from None

@@ -1,4 +1,4 @@
-"""``pgv plot RUN...``: draw the figures of SPEC §9 for each run folder into ``RUN/figures/``."""
+"""``pgv plot RUN...``: draw the figures of design §9 for each run folder into ``RUN/figures/``."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from typing import Annotated, Any
 import typer
 
 from pgv.errors import InputError, UsageError
-from reports.figures import FIGURE_FORMATS, FIGURES_DIR, plot_run
+from pgv.reports.layout import FIGURE_FORMATS, FIGURES_DIR
 
 __all__ = ["parse_segments", "plot"]
 
@@ -48,6 +48,8 @@ def plot(
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")] = False,
 ) -> int:
     """Draw the paper's Fig. 5-9 per segment, the overall perceptibility and the servo into RUN/figures/."""
+    from pgv.reports.figures import plot_run
+
     if fmt not in FIGURE_FORMATS:
         raise UsageError(f"--format must be one of {', '.join(FIGURE_FORMATS)}; got {fmt!r}")
     chosen = None if segments is None else parse_segments(segments)

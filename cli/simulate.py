@@ -1,10 +1,10 @@
-"""``pgv simulate``: render a synthetic reef approach with its ground truth (SPEC §10).
+"""``pgv simulate``: render a synthetic reef approach with its ground truth (design §10).
 
-Parses and validates the options into :class:`perceptibility.synthetic.SimulationParams`, then hands them to
-:func:`reports.truth.record_dive`, which writes ``DIVE.mp4`` and ``DIVE.truth.json``. With ``--closed-loop`` the
-frames come from :func:`perceptibility.synthetic.closed_loop.fly_closed_loop`: pgv's pipeline steers the yaw while
+Parses and validates the options into :class:`pgv.synthetic.SimulationParams`, then hands them to
+:func:`pgv.synthetic.truth.record_dive`, which writes ``DIVE.mp4`` and ``DIVE.truth.json``. With ``--closed-loop`` the
+frames come from :func:`pgv.synthetic.closed_loop.fly_closed_loop`: pgv's pipeline steers the yaw while
 the dive is rendered, and the truth holds the flown poses. Either way the command reports how well the target centre
-stayed at the image centre (:func:`perceptibility.synthetic.closed_loop.centring_summary`); a closed loop is
+stayed at the image centre (:func:`pgv.synthetic.closed_loop.centring_summary`); a closed loop is
 compared with the same vehicle flying open loop (servo off, same seed, initial heading and yaw drift).
 """
 
@@ -20,11 +20,12 @@ from typing import Annotated, Any
 
 import typer
 
-from cli import options as o
-from perceptibility.camera import DEFAULT_HFOV_DEG
-from perceptibility.params import AnalysisParams
-from perceptibility.synthetic import DiveSimulator, SimulationParams, TrajectoryParams, WaterParams
-from perceptibility.synthetic.closed_loop import (
+from pgv.cli import options as o
+from pgv.errors import UsageError
+from pgv.perceptibility.camera import DEFAULT_HFOV_DEG
+from pgv.perceptibility.params import AnalysisParams
+from pgv.synthetic import DiveSimulator, SimulationParams, TrajectoryParams, WaterParams
+from pgv.synthetic.closed_loop import (
     CENTRED_FRACTION,
     CentringSummary,
     VehicleParams,
@@ -32,8 +33,7 @@ from perceptibility.synthetic.closed_loop import (
     fly_closed_loop,
     open_loop_truths,
 )
-from pgv.errors import UsageError
-from reports.truth import record_dive, truth_path_for
+from pgv.synthetic.truth import record_dive, truth_path_for
 
 _SIZE = re.compile(r"^\s*(\d+)\s*[xX]\s*(\d+)\s*$")
 _DEFAULTS = SimulationParams()
@@ -109,7 +109,7 @@ def build_closed_loop(
         "drift_tau_s": drift_tau,
     }
     try:
-        analysis = AnalysisParams.from_options(yaw_kp=kp, yaw_kd=kd)
+        analysis = AnalysisParams.from_options(kp=kp, kd=kd)
         vehicle = dataclasses.replace(_VEHICLE, **{k: v for k, v in given.items() if v is not None})
     except ValueError as exc:
         raise UsageError(str(exc)) from exc

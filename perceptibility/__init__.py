@@ -1,41 +1,47 @@
-"""pgv's pure core: arrays in, arrays and dataclasses out; no file or video I/O.
+"""pgv's method (``pgv.perceptibility``): the paper's computation, pure: arrays in, arrays and dataclasses out.
 
-Read in the order the data flows: camera -> jacobian -> measure -> hull / classify -> attention ->
-tracking -> mask -> servo -> pipeline.
+Read in the order the data flows: camera -> jacobian -> measure -> hull / classify -> attention / superpixels ->
+tracking -> mask -> servo -> pipeline; ``params`` owns every default. No file, video or plotting here: this
+package imports numpy, scipy and OpenCV only (docs/design.md, "Layout"). Names are imported when first used, so
+``import pgv.perceptibility`` is free.
 """
 
-from perceptibility.camera import DEFAULT_HFOV_DEG, Camera
-from perceptibility.classify import RULES, STATUSES, Classification, classify_vertices
-from perceptibility.hull import hull_centre, hull_vertices
-from perceptibility.jacobian import TASKS, interaction_matrix
-from perceptibility.measure import (
-    greedy_select,
-    individual_perceptibility,
-    leave_one_out,
-    overall_perceptibility,
-    perceptibility,
-)
-from perceptibility.servo import PDServo, PitchServo, ServoError, YawServo, servo_error
+if __name__ != "pgv.perceptibility":  # this folder installs as pgv.perceptibility; a second copy would split state
+    raise ImportError(f"the folder behind {__name__!r} is the package pgv.perceptibility: import it by that name")
 
-__all__ = [
-    "DEFAULT_HFOV_DEG",
-    "RULES",
-    "STATUSES",
-    "TASKS",
-    "Camera",
-    "Classification",
-    "PDServo",
-    "PitchServo",
-    "ServoError",
-    "YawServo",
-    "classify_vertices",
-    "greedy_select",
-    "hull_centre",
-    "hull_vertices",
-    "individual_perceptibility",
-    "interaction_matrix",
-    "leave_one_out",
-    "overall_perceptibility",
-    "perceptibility",
-    "servo_error",
-]
+from pgv._lazy import lazy_exports
+
+_EXPORTS = {
+    "DEFAULT_HFOV_DEG": "camera",
+    "Camera": "camera",
+    "TASKS": "jacobian",
+    "interaction_matrix": "jacobian",
+    "perceptibility": "measure",
+    "overall_perceptibility": "measure",
+    "individual_perceptibility": "measure",
+    "leave_one_out": "measure",
+    "greedy_select": "measure",
+    "hull_vertices": "hull",
+    "hull_centre": "hull",
+    "RULES": "classify",
+    "STATUSES": "classify",
+    "Classification": "classify",
+    "classify_vertices": "classify",
+    "saliency_map": "attention",
+    "Candidates": "superpixels",
+    "find_candidates": "superpixels",
+    "FoaSet": "tracking",
+    "FoaTracker": "tracking",
+    "MaskSchedule": "mask",
+    "Segment": "mask",
+    "PDServo": "servo",
+    "PitchServo": "servo",
+    "ServoError": "servo",
+    "YawServo": "servo",
+    "servo_error": "servo",
+    "Analyzer": "pipeline",
+    "FrameResult": "pipeline",
+    "AnalysisParams": "params",
+}
+__all__ = sorted(_EXPORTS)
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

@@ -1,10 +1,10 @@
-"""Underwater visual attention: an Itti–Koch–Niebur saliency map on stretched lαβ (SPEC §4).
+"""Underwater visual attention: an Itti–Koch–Niebur saliency map on stretched lαβ (design §4).
 
-Recipe (every constant is a field of :class:`~perceptibility.params.AttentionParams`):
+Recipe (every constant is a field of :class:`~pgv.perceptibility.params.AttentionParams`):
 
 1. The mask sub-image is downsampled (area averaging) so its longer side is ``long_side`` px; all attention runs
    at this processing resolution, which Itti's pyramid calls level ``base_level``.
-2. Colour: Ruderman lαβ, each channel stretched over the range present in the frame (:mod:`perceptibility.colour`).
+2. Colour: Ruderman lαβ, each channel stretched over the range present in the frame (:mod:`pgv.perceptibility.colour`).
 3. Underwater adaptation: chromatic deviations towards the water tint (α or β below the frame median: bluer,
    greener/cyan) are multiplied by ``tint_damping``; warm deviations (yellow, red) are kept whole.
 4. Gaussian pyramid (``cv2.pyrDown``) of l, α, β; feature maps ``|X(c) − X(c + δ)|`` for c in ``centre_levels``,
@@ -37,8 +37,8 @@ import cv2
 import numpy as np
 from numpy.typing import DTypeLike, NDArray
 
-from perceptibility.colour import bgr_to_lab, check_bgr_image, stretch_lab
-from perceptibility.params import AttentionParams
+from pgv.perceptibility.colour import bgr_to_lab, check_bgr_image, stretch_lab
+from pgv.perceptibility.params import AttentionParams
 
 # Dilation kernels over the 4 neighbours before / after a pixel in raster order (anchor at the centre).
 _BEFORE = np.array([[1, 1, 1], [1, 0, 0], [0, 0, 0]], np.uint8)
@@ -295,7 +295,7 @@ def saliency_from_lab(lab: NDArray[np.float32], *, params: AttentionParams) -> N
 
 
 def saliency_map(image_bgr: NDArray[np.uint8], *, params: AttentionParams | None = None) -> NDArray[np.float32]:
-    """Saliency map of a BGR image (SPEC §4), computed at processing resolution and resized back.
+    """Saliency map of a BGR image (design §4), computed at processing resolution and resized back.
 
     Parameters
     ----------

@@ -1,6 +1,6 @@
 """Pinhole camera: intrinsics and the one place that converts pixel <-> centred coordinates.
 
-Conventions (used by every module of pgv; SPEC §2)
+Conventions (used by every module of pgv; design §2)
 -------------------------------------------------
 * **Pixel coordinates** ``(x, y)``: origin at the top-left pixel's centre, x to the right, y down, in pixels.
   Pixel centres lie on integers, as in OpenCV, so the image spans ``[-0.5, W - 0.5] x [-0.5, H - 0.5]``.
@@ -23,7 +23,7 @@ from numpy.typing import ArrayLike, NDArray
 
 __all__ = ["DEFAULT_HFOV_DEG", "Camera"]
 
-#: Horizontal field of view assumed when the user gives no intrinsics: a dome-port action camera (SPEC §2).
+#: Horizontal field of view assumed when the user gives no intrinsics: a dome-port action camera (design §2).
 DEFAULT_HFOV_DEG = 90.0
 
 

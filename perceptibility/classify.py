@@ -1,8 +1,8 @@
-"""Classification of the hull vertices by leave-one-out perceptibility (paper Section IV-A, Section V; SPEC §3).
+"""Classification of the hull vertices by leave-one-out perceptibility (paper Section IV-A, Section V; design §3).
 
 Section IV-A, on the current FOAs:
 
-1. the convex hull of the FOA positions and its vertices (:func:`perceptibility.hull.hull_vertices`);
+1. the convex hull of the FOA positions and its vertices (:func:`pgv.perceptibility.hull.hull_vertices`);
 2. for each vertex j, ``ω₋ⱼ`` = overall perceptibility of all FOAs but j (fast leave-one-out);
 3. the threshold ``τ`` = the mean of the ``ω₋ⱼ``;
 4. / 5. a rule picks the vertices to remove (:data:`RULES`):
@@ -13,7 +13,7 @@ Section IV-A, on the current FOAs:
      vertices' own (then ``τ`` is that mean).
 
 A vertex within ``EQUAL_RTOL · |τ|`` of the threshold is neither above nor below it; when all compared values are equal
-within that tolerance nothing is removed (status ``tied``). Degenerate input never raises (SPEC §3): fewer than 3 FOAs
+within that tolerance nothing is removed (status ``tied``). Degenerate input never raises (design §3): fewer than 3 FOAs
 or a degenerate hull classifies nothing and says why in ``status``; the centre is then the mean of the points.
 """
 
@@ -24,10 +24,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from perceptibility.camera import Camera
-from perceptibility.hull import hull_vertices_and_centre
-from perceptibility.jacobian import as_points, interaction_matrix
-from perceptibility.measure import individual_from_jacobian, leave_one_out_from_jacobian, overall_from_jacobian
+from pgv.perceptibility import params
+from pgv.perceptibility.camera import Camera
+from pgv.perceptibility.hull import hull_vertices_and_centre
+from pgv.perceptibility.jacobian import as_points, interaction_matrix
+from pgv.perceptibility.measure import individual_from_jacobian, leave_one_out_from_jacobian, overall_from_jacobian
 
 __all__ = [
     "EQUAL_RTOL",
@@ -41,8 +42,8 @@ __all__ = [
     "classify_vertices",
 ]
 
-#: Classification rules (SPEC §3); ``paper`` is the default.
-RULES = ("paper", "contribution", "individual")
+#: Classification rules, defined in :data:`pgv.perceptibility.params.RULES` (the default is ``DEFAULT_RULE`` there).
+RULES = params.RULES
 
 #: Classified: the rule was applied (``removed`` may still be empty when no vertex is strictly past ``τ``).
 STATUS_OK = "ok"
@@ -83,7 +84,7 @@ class Classification:
     overall : float
         Perceptibility of all points.
     centre : (2,) ndarray, float, pixels (x, y)
-        Hull centre (:func:`perceptibility.hull.hull_centre`), the servo target.
+        Hull centre (:func:`pgv.perceptibility.hull.hull_centre`), the servo target.
     """
 
     rule: str
@@ -121,7 +122,7 @@ class Classification:
 def classify_vertices(
     points_px: ArrayLike,
     camera: Camera,
-    rule: str = "paper",
+    rule: str = params.DEFAULT_RULE,
     task: str = "rot2",
     depths: ArrayLike | None = None,
 ) -> Classification:

@@ -1,4 +1,4 @@
-"""Ruderman lαβ colour and the per-frame channel stretch used by attention and superpixels (SPEC §4).
+"""Ruderman lαβ colour and the per-frame channel stretch used by attention and superpixels (design §4).
 
 Conventions
 -----------
@@ -23,7 +23,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from perceptibility.params import AttentionParams
+from pgv.perceptibility.params import AttentionParams
 
 __all__ = ["bgr_to_lab", "check_bgr_image", "stretch_lab"]
 
@@ -94,7 +94,7 @@ def stretch_lab(
         lαβ image from :func:`bgr_to_lab`.
     low_percentile, high_percentile : float
         Robust range limits, percent (0–100), estimated on a regular subsample of at most 2048 pixels.
-        Defaults: :class:`~perceptibility.params.AttentionParams`.
+        Defaults: :class:`~pgv.perceptibility.params.AttentionParams`.
     min_range : float
         Floor of each channel's range, lαβ units.
 

@@ -1,9 +1,9 @@
-"""Convex hull of the FOA positions: its vertices and its centre (Section IV-A step 1; SPEC §3, §7).
+"""Convex hull of the FOA positions: its vertices and its centre (Section IV-A step 1; design §3, §7).
 
 Andrew's monotone chain on the distinct points. Points on an edge (collinear with their neighbours, up to a
 relative tolerance ``COLLINEAR_RTOL`` on the sine of the turn angle) are not vertices; of duplicated points only the
 lowest index can be one. Fewer than 3 distinct points, or all of them collinear, have no hull: no vertices, and the
-hull centre falls back to the mean of the points (SPEC §3, degenerate cases).
+hull centre falls back to the mean of the points (design §3, degenerate cases).
 
 The chain runs on plain Python floats (it is called on every frame, on about ten points). Its turn test is the
 float64 arithmetic of ``(a - o) x (b - o) > COLLINEAR_RTOL · |a - o| · |b - o|``, with the lengths from numpy's
@@ -19,7 +19,7 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from perceptibility.jacobian import as_points
+from pgv.perceptibility.jacobian import as_points
 
 __all__ = ["COLLINEAR_RTOL", "hull_centre", "hull_vertices", "hull_vertices_and_centre", "polygon_centre"]
 
@@ -55,7 +55,7 @@ def hull_vertices(points_px: ArrayLike) -> NDArray[np.intp]:
 
 
 def hull_centre(points_px: ArrayLike) -> NDArray[np.float64]:
-    """Centre of the convex hull: the area-weighted centroid of the hull polygon (SPEC §7's servo target).
+    """Centre of the convex hull: the area-weighted centroid of the hull polygon (design §7's servo target).
 
     Parameters
     ----------

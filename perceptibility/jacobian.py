@@ -1,17 +1,17 @@
-"""Image Jacobian (interaction matrix) of point features, in pixels (paper Eq. 2 and Eq. 3; SPEC §2).
+"""Image Jacobian (interaction matrix) of point features, in pixels (paper Eq. 2 and Eq. 3; design §2).
 
 Convention (written once; every formula in pgv cites it)
 --------------------------------------------------------
 ViSP's ``vpFeaturePoint::interaction`` (Chaumette & Hutchinson 2006): for a static scene point seen at
 normalized coordinates ``(x, y) = (u / fx, v / fy)`` with depth ``Z`` (metres, along the optical axis), and the
 camera moving with velocity ``(vx, vy, vz, ωx, ωy, ωz)`` in its own frame (x right, y down, z forward; m/s and
-rad/s; see :mod:`perceptibility.camera`), the image velocity of the point in pixels per second is
+rad/s; see :mod:`pgv.perceptibility.camera`), the image velocity of the point in pixels per second is
 ``(u̇, v̇) = L · (vx, vy, vz, ωx, ωy, ωz)`` with::
 
     L = [ fx ]   [ -1/Z    0    x/Z    x·y      -(1 + x²)    y ]
         [ fy ] ∘ [   0   -1/Z   y/Z   1 + y²      -x·y      -x ]
 
-(row 1 scaled by ``fx``, row 2 by ``fy``). With square pixels (``fx = fy = f``) this is SPEC §2's ``L``, e.g. the
+(row 1 scaled by ``fx``, row 2 by ``fy``). With square pixels (``fx = fy = f``) this is design §2's ``L``, e.g. the
 ``ωy`` column is ``(-(f² + u²)/f, -u·v/f)``: turning the camera right (``ωy > 0``) moves every point left.
 
 Hutchinson, Hager & Corke (1996), the source of the paper's Eq. 2, write the same matrix with the opposite
@@ -29,23 +29,21 @@ unchanged). Stacked matrices interleave rows point by point: ``(u̇₀, v̇₀, 
 from __future__ import annotations
 
 from collections.abc import Mapping
-from types import MappingProxyType
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from perceptibility.camera import Camera
+from pgv.perceptibility.camera import Camera
+from pgv.perceptibility.params import TASK_COMPONENTS
 
 __all__ = ["TASKS", "VELOCITY_COMPONENTS", "as_depths", "as_points", "interaction_matrix", "task_dimension"]
 
 #: Camera velocity components, in the column order of the full interaction matrix ``L``.
 VELOCITY_COMPONENTS: tuple[str, ...] = ("vx", "vy", "vz", "wx", "wy", "wz")
 
-#: Task spaces (SPEC §2): task name -> the velocity components it keeps, i.e. the columns of its Jacobian.
-#: ``rot2`` is the paper's field setting (Eq. 3, no depth needed); ``full6`` needs a depth per point.
-TASKS: Mapping[str, tuple[str, ...]] = MappingProxyType(
-    {"rot2": ("wx", "wy"), "yaw": ("wy",), "full6": VELOCITY_COMPONENTS}
-)
+#: Task spaces: task name -> the velocity components it keeps (the columns of its Jacobian); defined, with the task
+#: names, in :data:`pgv.perceptibility.params.TASK_COMPONENTS`.
+TASKS: Mapping[str, tuple[str, ...]] = TASK_COMPONENTS
 
 _NEEDS_DEPTH = frozenset(("vx", "vy", "vz"))
 

@@ -1,4 +1,4 @@
-"""Mask schedule and segments (SPEC §6; paper Section V, Fig. 4).
+"""Mask schedule and segments (design §6; paper Section V, Fig. 4).
 
 Attention runs on a sub-image centred on the image centre whose sides are ``s · W`` and ``s · H``: the
 paper's "squared mask ... with the same coordinate center" that grows until it "matched the size of the
@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from perceptibility.params import MaskParams
+from pgv.perceptibility.params import MaskParams
 
 __all__ = ["MaskSchedule", "Segment", "mask_box"]
 

@@ -1,7 +1,7 @@
 """Motion perceptibility ω of point features, leave-one-out and greedy selection (paper Section III, Eq. 4, Eq. 5).
 
 For a stacked Jacobian ``J`` with ``k`` rows (2 per point) and ``m`` columns (the task space, see
-:data:`perceptibility.jacobian.TASKS`), Sharma & Hutchinson's motion perceptibility is (SPEC §3)::
+:data:`pgv.perceptibility.jacobian.TASKS`), Sharma & Hutchinson's motion perceptibility is (design §3)::
 
     k > m:  ω = sqrt(det(JᵀJ))        k < m:  ω = sqrt(det(JJᵀ))        k = m:  ω = |det J|
 
@@ -59,8 +59,8 @@ import numbers
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from perceptibility.camera import Camera
-from perceptibility.jacobian import interaction_matrix
+from pgv.perceptibility.camera import Camera
+from pgv.perceptibility.jacobian import interaction_matrix
 
 __all__ = [
     "FAST_MIN_FACTOR",
@@ -103,7 +103,7 @@ def perceptibility(J: ArrayLike) -> float:
     Parameters
     ----------
     J : (k, m) array_like
-        Stacked interaction matrix, e.g. from :func:`perceptibility.jacobian.interaction_matrix`.
+        Stacked interaction matrix, e.g. from :func:`pgv.perceptibility.jacobian.interaction_matrix`.
 
     Returns
     -------
@@ -128,7 +128,7 @@ def perceptibility(J: ArrayLike) -> float:
 def individual_perceptibility(
     points_px: ArrayLike, camera: Camera, task: str = "rot2", depths: ArrayLike | None = None
 ) -> NDArray[np.float64]:
-    """Individual perceptibility of each point: ω of its own 2 x m block (SPEC §3).
+    """Individual perceptibility of each point: ω of its own 2 x m block (design §3).
 
     Under ``rot2`` this is ``f² + u² + v²`` (``fx·fy·(1 + x² + y²)`` in normalized coordinates; Eq. 3).
 
@@ -149,7 +149,7 @@ def individual_perceptibility(
 def overall_perceptibility(
     points_px: ArrayLike, camera: Camera, task: str = "rot2", depths: ArrayLike | None = None
 ) -> float:
-    """Overall perceptibility: ω of all points stacked (SPEC §3); parameters as :func:`individual_perceptibility`."""
+    """Overall perceptibility: ω of all points stacked (design §3); parameters as :func:`individual_perceptibility`."""
     return overall_from_jacobian(interaction_matrix(points_px, camera, task, depths))
 
 
@@ -197,7 +197,7 @@ def individual_from_jacobian(J: NDArray[np.float64]) -> NDArray[np.float64]:
     Parameters
     ----------
     J : (2n, m) ndarray, float
-        From :func:`perceptibility.jacobian.interaction_matrix` (rows interleaved point by point); not validated
+        From :func:`pgv.perceptibility.jacobian.interaction_matrix` (rows interleaved point by point); not validated
         again.
 
     Returns
@@ -221,7 +221,7 @@ def leave_one_out_from_jacobian(
     Parameters
     ----------
     J : (2n, m) ndarray, float
-        From :func:`perceptibility.jacobian.interaction_matrix`; not validated again.
+        From :func:`pgv.perceptibility.jacobian.interaction_matrix`; not validated again.
     indices : (p,) array_like of int, optional
         Points to leave out, one at a time; default all ``n``.
     method : {"fast", "naive"}

@@ -1,8 +1,8 @@
 """Every tunable constant of pgv, with its default: the one place that owns defaults.
 
 Each group is a frozen dataclass validated on construction (a ``ValueError`` names the bad field and value).
-The attention recipe follows SPEC §4 (after Itti, Koch & Niebur 1998 and Maldonado-Ramírez & Torres-Méndez 2016),
-the tracking settings SPEC §5. Lengths are in pixels of the full frame unless the name says otherwise
+The attention recipe follows design §4 (after Itti, Koch & Niebur 1998 and Maldonado-Ramírez & Torres-Méndez 2016),
+the tracking settings design §5. Lengths are in pixels of the full frame unless the name says otherwise
 (``*_steps``: superpixel grid steps; ``*_levels``: Gaussian-pyramid levels).
 """
 
@@ -10,13 +10,19 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field, fields, replace
+from types import MappingProxyType
 from typing import Any
 
 __all__ = [
-    "ANALYSIS_RULES",
-    "ANALYSIS_TASKS",
+    "ANALYSIS_OPTIONS",
+    "DEFAULT_RULE",
     "MASK_GROWTHS",
+    "PERCEPTIBILITY_UNITS",
+    "RULES",
+    "TASKS",
+    "TASK_COMPONENTS",
     "AnalysisParams",
     "AttentionParams",
     "MaskParams",
@@ -53,7 +59,7 @@ def _check_numbers(params: object) -> None:
 
 @dataclass(frozen=True)
 class AttentionParams:
-    """Underwater visual attention: colour, Itti–Koch–Niebur centre–surround and weights (SPEC §4).
+    """Underwater visual attention: colour, Itti–Koch–Niebur centre–surround and weights (design §4).
 
     Pyramid levels are counted as in Itti et al. (1998), whose level 0 is a ~512–640 px image: the processing
     image (longer side ``long_side``, 128 px) plays the role of Itti's level ``base_level`` = 2, so the
@@ -123,7 +129,7 @@ class AttentionParams:
 
 @dataclass(frozen=True)
 class SuperpixelParams:
-    """SLIC superpixels on the processing image and their descriptors (SPEC §4; Achanta et al. 2012)."""
+    """SLIC superpixels on the processing image and their descriptors (design §4; Achanta et al. 2012)."""
 
     #: Approximate number of superpixels in the mask sub-image (a square grid of this many cells seeds them).
     n_segments: int = 150
@@ -145,7 +151,7 @@ class SuperpixelParams:
 
 @dataclass(frozen=True)
 class TrackingParams:
-    """FOA selection, matching and positional refinement (SPEC §5)."""
+    """FOA selection, matching and positional refinement (design §5)."""
 
     #: Number N of focus-of-attention points kept (paper: 10, of which it classifies 5 in its example).
     n_foas: int = 10
@@ -203,14 +209,14 @@ class TrackingParams:
         )
 
 
-# --- mask schedule, servo and the whole analysis (SPEC §6, §7, §11) ---------------------------------------
+# --- mask schedule, servo and the whole analysis (design §6, §7, §11) ---------------------------------------
 
 MASK_GROWTHS = ("step", "linear")
 
 
 @dataclass(frozen=True)
 class MaskParams:
-    """Mask schedule (SPEC §6; paper Section V, Fig. 4).
+    """Mask schedule (design §6; paper Section V, Fig. 4).
 
     Attributes
     ----------
@@ -247,10 +253,10 @@ class MaskParams:
 
 @dataclass(frozen=True)
 class ServoParams:
-    """PD visual-servo gains (SPEC §7): ``r = kp·e + kd·de/dt`` with the error ``e`` in pixels.
+    """PD visual-servo gains (design §7): ``r = kp·e + kd·de/dt`` with the error ``e`` in pixels.
 
     The yaw defaults are tuned on closed-loop synthetic dives (``pgv simulate --closed-loop``, 640 × 360,
-    f = 320 px; :mod:`perceptibility.synthetic.closed_loop`). The plant is ``ė ≈ -f·r``, so ``kp`` sets a loop
+    f = 320 px; :mod:`pgv.synthetic.closed_loop`). The plant is ``ė ≈ -f·r``, so ``kp`` sets a loop
     time constant ``1 / (f·kp)``: 1.6 s at f = 320 px. Faster loops (``kp`` >= 0.004) centred the target worse,
     because they pass on more of the hull centre's jitter; ``kp`` from 0.0015 to 0.003 did equally well. The
     derivative term is off: the hull centre jumps whenever FOAs are replaced, and ``kd = 0.0002`` turned each jump
@@ -279,8 +285,29 @@ class ServoParams:
                 raise ValueError(f"servo gain {name} must be finite, got {getattr(self, name)!r}")
 
 
-ANALYSIS_RULES = ("paper", "contribution", "individual")
-ANALYSIS_TASKS = ("rot2", "yaw", "full6")
+#: Vertex classification rules (Section IV-A; :mod:`pgv.perceptibility.classify` applies them).
+RULES: tuple[str, ...] = ("paper", "contribution", "individual")
+#: The default rule: why it is not the paper's literal rule is in :class:`AnalysisParams` and docs/design.md.
+DEFAULT_RULE = "contribution"
+#: Task spaces (docs/design.md, "Camera and interaction matrices"): task -> the camera velocity components it keeps,
+#: i.e. the columns of its Jacobian. ``rot2`` is the paper's field setting (Eq. 3, no depth needed); ``full6``
+#: (Eq. 2) needs a depth per point.
+TASK_COMPONENTS: Mapping[str, tuple[str, ...]] = MappingProxyType(
+    {"rot2": ("wx", "wy"), "yaw": ("wy",), "full6": ("vx", "vy", "vz", "wx", "wy", "wz")}
+)
+#: Task names, in the order help texts list them.
+TASKS: tuple[str, ...] = tuple(TASK_COMPONENTS)
+#: Unit of the perceptibility ω per task: the product of m singular values of J, so px^m (docs/design.md).
+PERCEPTIBILITY_UNITS: Mapping[str, str] = MappingProxyType(
+    {"rot2": "px^2", "yaw": "px", "full6": "px^6 per m^3 (mixed columns)"}
+)
+#: Names of the options that shape an analysis, as ``pgv analyze`` / ``pgv batch`` and config files spell them.
+ANALYSIS_OPTIONS = frozenset(
+    {"foas", "rule", "task", "depth", "hfov", "focal", "segments", "scales", "growth", "stride", "start", "end",
+     "kp", "kd", "pitch_kp", "pitch_kd"}
+)
+# Options whose AnalysisParams field has another name.
+_FIELD_OF_OPTION = {"depth": "depth_m", "hfov": "hfov_deg", "focal": "focal_px"}
 
 
 @dataclass(frozen=True)
@@ -292,7 +319,7 @@ class AnalysisParams:
     attention, superpixels, tracking, mask, servo
         The stages' parameters.
     rule : str
-        Vertex classification rule (Section IV-A; see :mod:`perceptibility.classify`). The default is
+        Vertex classification rule (Section IV-A; see :mod:`pgv.perceptibility.classify`). The default is
         ``contribution``, not the paper's literal ``paper`` rule: on synthetic dives with ground truth the
         literal rule removes the vertices *least* likely to leave the field of view (ROC AUC 0.13 against
         0.87 over 10 dives; see the README's evaluation) and lets the outer FOAs drift off the target. ``paper`` stays
@@ -319,7 +346,7 @@ class AnalysisParams:
     tracking: TrackingParams = field(default_factory=TrackingParams)
     mask: MaskParams = field(default_factory=MaskParams)
     servo: ServoParams = field(default_factory=ServoParams)
-    rule: str = "contribution"
+    rule: str = DEFAULT_RULE
     task: str = "rot2"
     depth_m: float | None = None
     hfov_deg: float = 90.0
@@ -329,10 +356,10 @@ class AnalysisParams:
     end: int | None = None
 
     def __post_init__(self) -> None:
-        if self.rule not in ANALYSIS_RULES:
-            raise ValueError(f"rule must be one of {', '.join(ANALYSIS_RULES)}; got {self.rule!r}")
-        if self.task not in ANALYSIS_TASKS:
-            raise ValueError(f"task must be one of {', '.join(ANALYSIS_TASKS)}; got {self.task!r}")
+        if self.rule not in RULES:
+            raise ValueError(f"rule must be one of {', '.join(RULES)}; got {self.rule!r}")
+        if self.task not in TASKS:
+            raise ValueError(f"task must be one of {', '.join(TASKS)}; got {self.task!r}")
         if self.task == "full6" and (self.depth_m is None or not self.depth_m > 0):
             raise ValueError("task full6 needs a positive --depth in metres")
         if self.depth_m is not None and not (math.isfinite(self.depth_m) and self.depth_m > 0):
@@ -350,33 +377,48 @@ class AnalysisParams:
 
     @classmethod
     def from_options(cls, **options: Any) -> AnalysisParams:
-        """Build from command-line style keywords; ``None`` keeps the default.
+        """Build from the analysis options of ``pgv analyze`` / ``pgv batch`` (:data:`ANALYSIS_OPTIONS`).
 
-        Keywords: ``n_foas``, ``rule``, ``task``, ``depth_m``, ``hfov_deg``, ``focal_px``, ``boundaries``
-        (a ``(values, in_seconds)`` pair from :func:`parse_boundaries`), ``scales``, ``growth``, ``stride``,
-        ``start``, ``end``, ``yaw_kp``, ``yaw_kd``, ``pitch_kp``, ``pitch_kd``.
+        The keywords are the options' names (``foas``, ``rule``, ``task``, ``depth``, ``hfov``, ``focal``,
+        ``segments``, ``scales``, ``growth``, ``stride``, ``start``, ``end``, ``kp``, ``kd``, ``pitch_kp``,
+        ``pitch_kd``); ``None`` keeps the default. ``segments`` and ``scales`` may be given as the command line's
+        text (:func:`parse_boundaries`, :func:`parse_scales`) or as sequences of numbers (``segments`` as frames).
+
+        Raises
+        ------
+        ValueError
+            If a keyword is unknown or a value is invalid (the message names it).
         """
-        given = {k: v for k, v in options.items() if v is not None}
+        unknown = sorted(set(options) - ANALYSIS_OPTIONS - {"overlay"})
+        if unknown:
+            raise ValueError(f"unknown analysis option {unknown[0]!r}")
+        given = {k: v for k, v in options.items() if v is not None and k != "overlay"}
         base = cls()
         tracking = base.tracking
-        if "n_foas" in given:
-            tracking = replace(tracking, n_foas=int(given.pop("n_foas")))
+        if "foas" in given:
+            n_foas = given.pop("foas")
+            _check(_is_int(n_foas), "foas", n_foas, "an integer")
+            tracking = replace(tracking, n_foas=n_foas)
         mask_kw: dict[str, Any] = {}
-        if "boundaries" in given:
-            values, in_seconds = given.pop("boundaries")
-            mask_kw.update(boundaries=tuple(values), boundaries_in_seconds=in_seconds)
+        if "segments" in given:
+            segments = given.pop("segments")
+            values, in_seconds = parse_boundaries(segments) if isinstance(segments, str) else (segments, False)
+            mask_kw.update(boundaries=tuple(float(v) for v in values), boundaries_in_seconds=in_seconds)
         if "scales" in given:
-            mask_kw["scales"] = tuple(given.pop("scales"))
+            scales = given.pop("scales")
+            mask_kw["scales"] = parse_scales(scales) if isinstance(scales, str) else tuple(float(s) for s in scales)
         if "growth" in given:
             mask_kw["growth"] = given.pop("growth")
         if "boundaries" in mask_kw and "scales" not in mask_kw and len(mask_kw["boundaries"]) != len(base.mask.scales):
             raise ValueError(f"{len(mask_kw['boundaries'])} segment boundaries need as many --scales")
-        servo_kw = {k: float(given.pop(k)) for k in ("yaw_kp", "yaw_kd", "pitch_kp", "pitch_kd") if k in given}
+        servo_kw = {f"yaw_{k}": float(given.pop(k)) for k in ("kp", "kd") if k in given}
+        servo_kw.update({k: float(given.pop(k)) for k in ("pitch_kp", "pitch_kd") if k in given})
+        renamed = {_FIELD_OF_OPTION.get(k, k): v for k, v in given.items()}
         return cls(
             tracking=tracking,
             mask=replace(base.mask, **mask_kw),
             servo=replace(base.servo, **servo_kw),
-            **given,
+            **renamed,
         )
 
     def to_dict(self) -> dict[str, Any]:

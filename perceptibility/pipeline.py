@@ -1,25 +1,25 @@
-"""The per-frame analysis (SPEC §1): mask → attention → tracking → classification → replacement → servo.
+"""The per-frame analysis (design §1): mask → attention → tracking → classification → replacement → servo.
 
 :class:`Analyzer` is a plain stateful object: feed it frames in order with :meth:`Analyzer.process` and it
 returns one :class:`FrameResult` per frame, a small dataclass of parallel arrays. It does no file or video
-I/O; :mod:`reports.run` streams its results into the run folder.
+I/O; :mod:`pgv.run` streams its results into the run folder.
 
 Order of operations within frame ``t``:
 
-1. the mask box of frame ``t`` (:class:`perceptibility.mask.MaskSchedule`), the mask sub-image downsampled to the
+1. the mask box of frame ``t`` (:class:`pgv.perceptibility.mask.MaskSchedule`), the mask sub-image downsampled to the
    processing size and the grayscale frame halved to the tracker's size: :meth:`Analyzer.prepare`, the only work
    on the full-resolution frame. It depends on nothing but the frame and its position, so a caller may run it
-   ahead, where it decodes (:mod:`reports.forked`, :mod:`reports.prefetch`), and hand the result to
+   ahead, where it decodes (:mod:`pgv.video.forked`, :mod:`pgv.video.prefetch`), and hand the result to
    :meth:`Analyzer.process`;
-2. saliency and superpixel candidates in the mask (:mod:`perceptibility.superpixels`, SPEC §4): also a function of
+2. saliency and superpixel candidates in the mask (:mod:`pgv.perceptibility.superpixels`, design §4): also a function of
    the frame alone, which the caller may run ahead as well (:meth:`Analyzer.attend`);
 3. the tracker matches the FOAs of frame ``t − 1`` (including the replacements made there) to the
-   candidates (SPEC §5); lost FOAs drop out;
+   candidates (design §5); lost FOAs drop out;
 4. the convex hull of the matched FOAs is classified (Section IV-A); the frame's rows report these FOAs,
    with their vertex and removed flags;
 5. the servo error is the hull centre of the FOAs that were kept (not removed) minus the principal point;
-   the PD law turns it into a yaw-rate (and pitch-rate) command (SPEC §7);
-6. removed and lost FOAs are replaced by candidates nearest the most relevant point (SPEC §5.3); the
+   the PD law turns it into a yaw-rate (and pitch-rate) command (design §7);
+6. removed and lost FOAs are replaced by candidates nearest the most relevant point (design §5.3); the
    replacements are reported from frame ``t + 1`` on, flagged ``is_new`` there.
 """
 
@@ -32,14 +32,14 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from perceptibility.camera import Camera
-from perceptibility.classify import Classification, classify_vertices
-from perceptibility.hull import hull_centre
-from perceptibility.mask import MaskSchedule
-from perceptibility.params import AnalysisParams
-from perceptibility.servo import PitchServo, YawServo, servo_error
-from perceptibility.superpixels import Candidates, MaskImage, candidates_from, mask_attention, mask_image
-from perceptibility.tracking import FoaTracker, LkImage
+from pgv.perceptibility.camera import Camera
+from pgv.perceptibility.classify import Classification, classify_vertices
+from pgv.perceptibility.hull import hull_centre
+from pgv.perceptibility.mask import MaskSchedule
+from pgv.perceptibility.params import AnalysisParams
+from pgv.perceptibility.servo import PitchServo, YawServo, servo_error
+from pgv.perceptibility.superpixels import Candidates, MaskImage, candidates_from, mask_attention, mask_image
+from pgv.perceptibility.tracking import FoaTracker, LkImage
 
 __all__ = ["Analyzer", "FrameResult", "PreparedFrame"]
 
@@ -74,7 +74,7 @@ class FrameResult:
     threshold : float
         Section IV-A step 3 threshold; NaN when the frame was not classified.
     status : str
-        ``"ok"`` or why the frame was not classified (see :mod:`perceptibility.classify`).
+        ``"ok"`` or why the frame was not classified (see :mod:`pgv.perceptibility.classify`).
     classified : bool
         Whether the vertices were classified (``"tied"`` frames were, with nothing removed).
     hull_centre : (2,) ndarray, float, pixels
@@ -83,7 +83,7 @@ class FrameResult:
         ``hull_centre − (cx, cy)``.
     error_deg : (2,) ndarray, float, degrees
     yaw_rate, pitch_rate : float
-        PD commands, rad/s (sign convention in :mod:`perceptibility.servo`).
+        PD commands, rad/s (sign convention in :mod:`pgv.perceptibility.servo`).
     n_lost, n_candidates : int
     most_relevant : (2,) ndarray, float, pixels
         The top-saliency candidate (NaN when there is none).
@@ -135,9 +135,9 @@ class PreparedFrame:
     position : int
         Position of the frame among the analyzed frames.
     mask : MaskImage
-        The mask sub-image at processing resolution (:func:`perceptibility.superpixels.mask_image`).
+        The mask sub-image at processing resolution (:func:`pgv.perceptibility.superpixels.mask_image`).
     lk_image : LkImage
-        The grayscale frame at the tracker's resolution (:meth:`perceptibility.tracking.FoaTracker.lk_image`).
+        The grayscale frame at the tracker's resolution (:meth:`pgv.perceptibility.tracking.FoaTracker.lk_image`).
     candidates : Candidates or None
         The frame's candidate points (attention and superpixels, :meth:`Analyzer.attend`) if they were computed
         ahead too; None leaves them to :meth:`Analyzer.process`.

@@ -1,12 +1,12 @@
-"""PD visual servo on the hull-centre error (paper Section V, VI; SPEC §7).
+"""PD visual servo on the hull-centre error (paper Section V, VI; design §7).
 
 Sign convention (written once)
 ------------------------------
-Commands are camera angular rates in rad/s about the axes of :mod:`perceptibility.camera` (x right, y down,
+Commands are camera angular rates in rad/s about the axes of :mod:`pgv.perceptibility.camera` (x right, y down,
 z forward); the error is the hull centre minus the principal point, ``e = (ex, ey)`` in pixels.
 
 * **Yaw**: a positive yaw rate is ``ωy > 0``, a rotation about +y (pointing down), which turns the optical axis
-  from +z towards +x: the camera turns right. By the interaction matrix (:mod:`perceptibility.jacobian`)
+  from +z towards +x: the camera turns right. By the interaction matrix (:mod:`pgv.perceptibility.jacobian`)
   ``u̇ = -(f² + u²)/f · ωy``, so a hull centre to the right (``ex > 0``) needs ``ωy > 0``:
   :class:`YawServo` commands ``ωy = kp·ex + kd·dex/dt``, which with ``kp, kd >= 0`` turns the camera towards the
   hull centre and shrinks ``|ex|``.
@@ -26,13 +26,13 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from perceptibility.camera import Camera
+from pgv.perceptibility.camera import Camera
 
 __all__ = ["PDServo", "PitchServo", "ServoError", "YawServo", "servo_error"]
 
 
 class ServoError(NamedTuple):
-    """Visual error of the hull centre (SPEC §7)."""
+    """Visual error of the hull centre (design §7)."""
 
     #: ``(ex, ey)`` = hull centre - principal point, pixels, shape ``(2,)``.
     px: NDArray[np.float64]
@@ -41,12 +41,12 @@ class ServoError(NamedTuple):
 
 
 def servo_error(hull_centre_px: ArrayLike, camera: Camera) -> ServoError:
-    """Error between the hull centre and the image centre, in pixels and as angles (SPEC §7).
+    """Error between the hull centre and the image centre, in pixels and as angles (design §7).
 
     Parameters
     ----------
     hull_centre_px : (2,) array_like, pixels (x, y)
-        E.g. :func:`perceptibility.hull.hull_centre`; NaN (no FOAs) gives a NaN error.
+        E.g. :func:`pgv.perceptibility.hull.hull_centre`; NaN (no FOAs) gives a NaN error.
     camera : Camera
 
     Returns
@@ -67,7 +67,7 @@ def servo_error(hull_centre_px: ArrayLike, camera: Camera) -> ServoError:
 
 
 class PDServo:
-    """Discrete PD law ``r = kp·e + kd·de/dt`` on one error component (SPEC §7).
+    """Discrete PD law ``r = kp·e + kd·de/dt`` on one error component (design §7).
 
     The derivative term is 0 on the first step and on the first step after :meth:`reset`.
 

@@ -1,12 +1,12 @@
-"""Superpixels on the mask sub-image and the candidate points they give (SPEC §4).
+"""Superpixels on the mask sub-image and the candidate points they give (design §4).
 
-The mask sub-image is processed at the attention resolution (:mod:`perceptibility.attention`): saliency map,
+The mask sub-image is processed at the attention resolution (:mod:`pgv.perceptibility.attention`): saliency map,
 then SLIC superpixels (Achanta et al. 2012) on the same stretched lαβ image, then one descriptor per superpixel
 (mean colour, centroid, mean saliency, area; Maldonado-Ramírez & Torres-Méndez 2016). Candidate points are the
-centroids ranked by mean saliency; the most relevant point is the first (SPEC §4, last item).
+centroids ranked by mean saliency; the most relevant point is the first (design §4, last item).
 
 SLIC here is pgv's own vectorized implementation, because ``skimage.segmentation.slic`` costs ~0.9 ms per
-iteration on a 160 × 90 image, a large share of the per-frame budget (SPEC §12), and this one ~0.1 ms. It is the same
+iteration on a 160 × 90 image, a large share of the per-frame budget (design §12), and this one ~0.1 ms. It is the same
 local k-means in (colour, compactness · position / step) space, seeded on a regular grid of step S; the
 processing size is rounded to a multiple of S so the grid tiles the image. SLIC compares a centre only with the
 pixels of the 2S × 2S window around it; seen from a pixel, the seeds whose windows cover it are the 2 × 2 nearest,
@@ -16,7 +16,7 @@ gives no candidate.
 
 :func:`find_candidates` is three steps: :func:`mask_image` (the only one that reads the full-resolution frame: the
 mask sub-image downsampled once), :func:`mask_attention` (colour and saliency) and :func:`candidates_from`
-(superpixels and descriptors); :class:`perceptibility.pipeline.Analyzer` runs the first ahead and times the others.
+(superpixels and descriptors); :class:`pgv.perceptibility.pipeline.Analyzer` runs the first ahead and times the others.
 """
 
 from __future__ import annotations
@@ -30,9 +30,9 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from perceptibility.attention import _scratch, downsample, lab_for_attention, processing_size, saliency_from_lab
-from perceptibility.colour import check_bgr_image
-from perceptibility.params import AttentionParams, SuperpixelParams
+from pgv.perceptibility.attention import _scratch, downsample, lab_for_attention, processing_size, saliency_from_lab
+from pgv.perceptibility.colour import check_bgr_image
+from pgv.perceptibility.params import AttentionParams, SuperpixelParams
 
 __all__ = [
     "Candidates",
@@ -50,14 +50,14 @@ Roi = tuple[int, int, int, int]
 
 @dataclass(frozen=True, eq=False)
 class Candidates:
-    """Candidate points of one frame: superpixel descriptors, sorted by decreasing saliency (SPEC §4).
+    """Candidate points of one frame: superpixel descriptors, sorted by decreasing saliency (design §4).
 
     Attributes
     ----------
     xy : (n, 2) ndarray, float64, pixels (x, y), origin top-left, of the full frame
         Superpixel centroids.
     colour : (n, 3) ndarray, float32
-        Mean stretched lαβ (:func:`perceptibility.colour.stretch_lab`) of each superpixel.
+        Mean stretched lαβ (:func:`pgv.perceptibility.colour.stretch_lab`) of each superpixel.
     saliency : (n,) ndarray, float32, in [0, 1]
         Mean saliency of each superpixel, decreasing.
     area : (n,) ndarray, float64, square pixels of the full frame
@@ -100,7 +100,7 @@ class MaskImage:
     Attributes
     ----------
     bgr : (h, w, 3) ndarray, uint8
-        ``frame[y0:y1, x0:x1]`` area-downsampled (:func:`perceptibility.attention.downsample`) so that its longer
+        ``frame[y0:y1, x0:x1]`` area-downsampled (:func:`pgv.perceptibility.attention.downsample`) so that its longer
         side is about ``long_side`` and both sides are multiples of ``step``.
     roi : (x0, y0, x1, y1) tuple of int
         The mask sub-image in full-frame pixels.
@@ -120,9 +120,9 @@ class MaskAttention:
     Attributes
     ----------
     lab : (h, w, 3) ndarray, float32
-        Stretched lαβ (:func:`perceptibility.attention.lab_for_attention`); ``h`` and ``w`` multiples of ``step``.
+        Stretched lαβ (:func:`pgv.perceptibility.attention.lab_for_attention`); ``h`` and ``w`` multiples of ``step``.
     saliency : (h, w) ndarray, float32, in [0, 1]
-        Saliency map (:func:`perceptibility.attention.saliency_from_lab`).
+        Saliency map (:func:`pgv.perceptibility.attention.saliency_from_lab`).
     roi : (x0, y0, x1, y1) tuple of int
         The mask sub-image in full-frame pixels.
     step : int
@@ -159,7 +159,7 @@ def mask_image(
 
 
 def mask_attention(mask: MaskImage, *, attention_params: AttentionParams | None = None) -> MaskAttention:
-    """Stretched lαβ and saliency of a :class:`MaskImage` (SPEC §4; second step of :func:`find_candidates`)."""
+    """Stretched lαβ and saliency of a :class:`MaskImage` (design §4; second step of :func:`find_candidates`)."""
     attention_params = AttentionParams() if attention_params is None else attention_params
     lab = lab_for_attention(mask.bgr, params=attention_params)
     return MaskAttention(lab, saliency_from_lab(lab, params=attention_params), mask.roi, mask.step)
@@ -216,7 +216,7 @@ def find_candidates(
     attention_params: AttentionParams | None = None,
     superpixel_params: SuperpixelParams | None = None,
 ) -> Candidates:
-    """Saliency map, superpixels and candidate points of the mask sub-image of one frame (SPEC §4).
+    """Saliency map, superpixels and candidate points of the mask sub-image of one frame (design §4).
 
     :func:`mask_image`, :func:`mask_attention` and :func:`candidates_from` in turn.
 
@@ -225,7 +225,7 @@ def find_candidates(
     image_bgr : (H, W, 3) ndarray, uint8
         The full frame, OpenCV BGR.
     roi : (x0, y0, x1, y1) tuple of int, optional
-        Pixel box of the mask sub-image, ``image_bgr[y0:y1, x0:x1]`` (SPEC §6); default the whole frame.
+        Pixel box of the mask sub-image, ``image_bgr[y0:y1, x0:x1]`` (design §6); default the whole frame.
     attention_params, superpixel_params : optional
         Defaults ``AttentionParams()``, ``SuperpixelParams()``.
 
@@ -335,7 +335,7 @@ class _Blocks:
 
 
 def _zero(array: NDArray) -> None:
-    """Fill a new work array with zeros (``init`` of :func:`perceptibility.attention._scratch`)."""
+    """Fill a new work array with zeros (``init`` of :func:`pgv.perceptibility.attention._scratch`)."""
     array.fill(0)
 
 
@@ -443,7 +443,7 @@ def _local_kmeans(
     blocks = _blocks(h, w, step)
     (gy, gx), o = blocks.cells, step // 2
     n_blocks, n_pixels = blocks.own.shape[0], step * step
-    # Work arrays of this thread, reused frame after frame (perceptibility.attention._scratch): the rows x, y, 1 of
+    # Work arrays of this thread, reused frame after frame (pgv.perceptibility.attention._scratch): the rows x, y, 1 of
     # the value stack and the zero border of the padded image are written once, when the array is made, so these
     # two are kept per image size and step (the same shapes can come from other sizes, with other borders).
     # Every operation is the one it replaces, into an existing array: the same bits.

@@ -1,7 +1,7 @@
-"""Focus-of-attention (FOA) tracking: N points matched frame to frame by colour and position (SPEC §5).
+"""Focus-of-attention (FOA) tracking: N points matched frame to frame by colour and position (design §5).
 
 :class:`FoaTracker` is a plain stateful object (no I/O, no drawing). Per frame, after
-:func:`perceptibility.superpixels.find_candidates`:
+:func:`pgv.perceptibility.superpixels.find_candidates`:
 
 1. ``update(candidates, gray)`` matches the previous FOAs to the new candidates. The cost of a pair is
    ``colour_weight · |Δ tanh(colour)| / colour_scale + position_weight · |Δxy| / (position_scale_steps · step)``,
@@ -12,9 +12,9 @@
    ``gate`` is no match and an unmatched FOA is lost; IDs are stable while matched (paper Section II, after
    Maldonado-Ramírez & Torres-Méndez 2016, extended to several FOAs). When no FOA is left (the first frame), the
    top candidates are taken in decreasing saliency with ``min_spacing_px`` between them (inhibition of return).
-2. The caller classifies the FOAs (SPEC §3), then ``replace(removed_ids, candidates)`` drops the removed FOAs and
+2. The caller classifies the FOAs (design §3), then ``replace(removed_ids, candidates)`` drops the removed FOAs and
    fills the set back to ``n_foas`` with unused candidates closest to the most relevant point, again with the
-   minimum spacing (SPEC §5.3, paper Section V). New FOAs get new, increasing IDs, never reused. Call it every
+   minimum spacing (design §5.3, paper Section V). New FOAs get new, increasing IDs, never reused. Call it every
    frame, with no IDs when nothing was classified: it also replaces the FOAs lost in step 1.
 
 Only candidates with saliency at least ``min_saliency_fraction`` of the frame's top candidate may become FOAs,
@@ -47,8 +47,8 @@ from numpy.typing import NDArray
 from scipy.optimize import linear_sum_assignment
 from scipy.spatial.distance import cdist
 
-from perceptibility.params import TrackingParams
-from perceptibility.superpixels import Candidates
+from pgv.perceptibility.params import TrackingParams
+from pgv.perceptibility.superpixels import Candidates
 
 __all__ = ["FoaSet", "FoaTracker", "LkImage"]
 
@@ -76,7 +76,7 @@ class FoaSet:
     lost_ids : (k,) ndarray, int64
         FOAs lost this frame: unmatched, beyond the gate, out of the ROI, or LK failure without fallback.
     removed_ids : (r,) ndarray, int64
-        FOAs removed by :meth:`FoaTracker.replace` this frame (classification, SPEC §5.3).
+        FOAs removed by :meth:`FoaTracker.replace` this frame (classification, design §5.3).
     """
 
     ids: NDArray[np.int64]
@@ -172,7 +172,7 @@ class FoaTracker:
     >>> for frame, roi in frames_and_rois:                      # doctest: +SKIP
     ...     candidates = find_candidates(frame, roi)
     ...     foas = tracker.update(candidates, gray=cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY))
-    ...     removed = classify(foas)                            # SPEC §3, the caller's
+    ...     removed = classify(foas)                            # design §3, the caller's
     ...     foas = tracker.replace(removed, candidates)
     """
 
@@ -195,7 +195,7 @@ class FoaTracker:
         Parameters
         ----------
         candidates : Candidates
-            This frame's candidates (:func:`perceptibility.superpixels.find_candidates`).
+            This frame's candidates (:func:`pgv.perceptibility.superpixels.find_candidates`).
         gray : (H, W) ndarray, uint8, or LkImage, optional
             This frame's full-frame grayscale image, or :meth:`lk_image` of it; enables the Lucas–Kanade
             refinement.
@@ -250,7 +250,7 @@ class FoaTracker:
         return foas
 
     def replace(self, remove_ids: Iterable[int], candidates: Candidates) -> FoaSet:
-        """Remove FOAs and refill the set to ``n_foas`` near the most relevant point (SPEC §5.3).
+        """Remove FOAs and refill the set to ``n_foas`` near the most relevant point (design §5.3).
 
         Parameters
         ----------

@@ -1,6 +1,6 @@
 """Exceptions that the command line turns into one line on stderr and an exit code.
 
-Exit codes (SPEC §11): 0 success, 1 an input failed, 2 usage error, 130 interrupted.
+Exit codes (design §11): 0 success, 1 an input failed, 2 usage error, 130 interrupted.
 """
 
 

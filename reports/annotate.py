@@ -7,9 +7,9 @@ Marker conventions (also the legend of Fig. 5):
 * convex hull: blue polygon through the vertices; vertices: blue circles (paper, Section V);
 * removed vertices: magenta crosses;
 * hull centre: red circle (paper, Section V); image centre: white crosshair;
-* servo error vector (SPEC §7): orange arrow from the image centre to the hull centre.
+* servo error vector (design §7): orange arrow from the image centre to the hull centre.
 
-Coordinates are full-image pixels ``(x, y)``, origin top-left, x right, y down (``perceptibility.camera``).
+Coordinates are full-image pixels ``(x, y)``, origin top-left, x right, y down (``pgv.perceptibility.camera``).
 """
 
 from __future__ import annotations
@@ -111,7 +111,7 @@ def draw_analysis(
     image_centre : (2,) array_like, pixels (x, y)
         Principal point (cx, cy).
     error_vector : bool
-        Draw the servo error, image centre -> hull centre (SPEC §7).
+        Draw the servo error, image centre -> hull centre (design §7).
     text_lines : sequence of str
         Lines written top-left (e.g. frame, time, overall perceptibility); ASCII only (OpenCV's Hershey fonts).
 

@@ -1,4 +1,4 @@
-"""The figures of a run folder (SPEC §9): the paper's Fig. 5-9 per segment, overall perceptibility and the servo.
+"""The figures of a run folder (design §9): the paper's Fig. 5-9 per segment, overall perceptibility and the servo.
 
 :func:`plot_run` reads only the run folder (``run.json`` and the segment tables; Fig. 5 also takes its frames
 from the video the manifest names, when that file is still there) and writes into ``RUN/figures/``:
@@ -10,10 +10,10 @@ from the video the manifest names, when that file is still there) and writes int
 * ``fig9_removed_vertices_perceptibility_segment_<k>``: removed vertices by ω without them, with the threshold;
 * ``overall_perceptibility`` and ``servo``: the whole run, segment boundaries marked.
 
-Every figure function takes a :class:`reports.runfolder.RunData` (from :func:`reports.runfolder.load_run`, also
+Every figure function takes a :class:`pgv.reports.runfolder.RunData` (from :func:`pgv.reports.runfolder.load_run`, also
 importable from here) and returns a matplotlib :class:`~matplotlib.figure.Figure` built without pyplot, so no GUI
 backend or window is ever involved.
-FOA ids have the same colour in every figure and in the annotated frames (:func:`reports.annotate.foa_colour`).
+FOA ids have the same colour in every figure and in the annotated frames (:func:`pgv.reports.annotate.foa_colour`).
 """
 
 from __future__ import annotations
@@ -33,8 +33,9 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, Rectangle
 
+from pgv.atomic import atomic_path
 from pgv.errors import InputError, UsageError
-from reports.annotate import (
+from pgv.reports.annotate import (
     CENTRE_BGR,
     ERROR_BGR,
     FOA_PALETTE_SIZE,
@@ -44,9 +45,9 @@ from reports.annotate import (
     draw_analysis,
     foa_colour,
 )
-from reports.atomic import atomic_path
-from reports.runfolder import RunData, SegmentData, load_run
-from reports.tables import FOAS, OVERALL, REMOVED, Schema
+from pgv.reports.layout import FIGURE_FORMATS, FIGURES_DIR
+from pgv.reports.runfolder import RunData, SegmentData, load_run
+from pgv.reports.tables import FOAS, OVERALL, REMOVED, Schema
 
 __all__ = [
     "FIGURES_DIR",
@@ -66,8 +67,6 @@ __all__ = [
     "servo",
 ]
 
-FIGURES_DIR = "figures"
-FIGURE_FORMATS = ("png", "svg")
 _DPI = 150
 #: FOA ids named in a legend; the rest are counted as "+k more" (their colours still follow the id).
 _LEGEND_IDS = 12
@@ -212,7 +211,7 @@ def _video_frame(run: RunData, frame: int) -> tuple[np.ndarray | None, str]:
 
 
 def frame_annotation(run: RunData, k: int, frame: int) -> dict[str, Any]:
-    """Keyword arguments of :func:`reports.annotate.draw_analysis` for frame ``frame`` of segment k, from the tables.
+    """Keyword arguments of :func:`pgv.reports.annotate.draw_analysis` for frame ``frame`` of segment k (tables).
 
     Raises
     ------
@@ -483,7 +482,7 @@ def overall_perceptibility(run: RunData) -> Figure:
 
 
 def servo(run: RunData) -> Figure:
-    """Servo error (hull centre − image centre) and the PD rate commands over the whole run (SPEC §7)."""
+    """Servo error (hull centre − image centre) and the PD rate commands over the whole run (design §7)."""
     overall = _whole_run(run)
     fig = _new_figure(run, "Visual servo: error and rate commands", f"whole run, {len(overall)} frames", (9.0, 5.6))
     ax_e, ax_r = fig.subplots(2, 1, sharex=True)

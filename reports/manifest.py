@@ -1,4 +1,4 @@
-"""The run manifest ``RUN/run.json`` (SPEC §8): what was analyzed, how, and whether the run is complete.
+"""The run manifest ``RUN/run.json`` (design §8): what was analyzed, how, and whether the run is complete.
 
 The manifest is written atomically at the start of a run with ``status = "running"`` and rewritten at the
 end with ``"complete"`` (only once every table is in place), ``"failed"`` or ``"interrupted"``. A run
@@ -13,8 +13,9 @@ import os
 from pathlib import Path
 from typing import Any
 
+from pgv.atomic import write_text_atomic
 from pgv.errors import InputError
-from reports.atomic import write_text_atomic
+from pgv.reports.layout import MANIFEST_NAME
 
 __all__ = [
     "MANIFEST_NAME",
@@ -28,7 +29,6 @@ __all__ = [
     "write_manifest",
 ]
 
-MANIFEST_NAME = "run.json"
 STATUS_RUNNING = "running"
 STATUS_COMPLETE = "complete"
 STATUS_FAILED = "failed"

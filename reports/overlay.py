@@ -1,6 +1,6 @@
-"""The overlay video ``RUN/overlay.mp4`` (SPEC §9): every analyzed frame annotated as the paper's Fig. 5.
+"""The overlay video ``RUN/overlay.mp4`` (design §9): every analyzed frame annotated as the paper's Fig. 5.
 
-The video appears under its final name only when it is complete (``reports.atomic``); an error inside the
+The video appears under its final name only when it is complete (``pgv.atomic``); an error inside the
 ``with`` block leaves no file behind. The codec is MPEG-4 Part 2 (``mp4v``), the one OpenCV's bundled
 FFmpeg can write everywhere pgv runs.
 """
@@ -12,17 +12,17 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from reports.annotate import draw_analysis
-from reports.video import VideoWriter
+from pgv.reports.annotate import draw_analysis
+from pgv.video.source import VideoWriter
 
 if TYPE_CHECKING:
-    from perceptibility.pipeline import FrameResult
+    from pgv.perceptibility.pipeline import FrameResult
 
 __all__ = ["OverlayWriter", "result_annotation"]
 
 
 class OverlayWriter(VideoWriter):
-    """Write annotated frames to an mp4 file, atomically (a :class:`reports.video.VideoWriter`).
+    """Write annotated frames to an mp4 file, atomically (a :class:`pgv.video.source.VideoWriter`).
 
     Parameters
     ----------
@@ -41,7 +41,7 @@ class OverlayWriter(VideoWriter):
     """
 
     def write(self, frame_bgr: NDArray[np.uint8], **annotation: Any) -> None:  # type: ignore[override]
-        """Annotate ``frame_bgr`` with :func:`reports.annotate.draw_analysis` (its keyword arguments) and append it.
+        """Annotate ``frame_bgr`` with :func:`pgv.reports.annotate.draw_analysis` (its keyword arguments) and append it.
 
         Raises
         ------

@@ -1,10 +1,10 @@
-"""Turn one :class:`perceptibility.pipeline.FrameResult` into the rows of the three tables (SPEC §8)."""
+"""Turn one :class:`pgv.perceptibility.pipeline.FrameResult` into the rows of the three tables (design §8)."""
 
 from __future__ import annotations
 
 from typing import Any
 
-from perceptibility.pipeline import FrameResult
+from pgv.perceptibility.pipeline import FrameResult
 
 __all__ = ["frame_rows"]
 

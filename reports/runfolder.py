@@ -1,4 +1,4 @@
-"""A complete run folder, read back (SPEC §8): the manifest and every segment's three tables.
+"""A complete run folder, read back (design §8): the manifest and every segment's three tables.
 
 :func:`load_run` is how every reader of runs (``pgv plot``, ``pgv evaluate``) opens one: it refuses a folder that
 is not a complete pgv run with one :class:`pgv.errors.InputError` sentence, and returns the tables as pandas
@@ -15,15 +15,15 @@ from typing import Any
 import pandas as pd
 
 from pgv.errors import InputError
-from reports.manifest import require_complete
-from reports.tables import FOAS, OVERALL, REMOVED, Schema, segment_dir_name
+from pgv.reports.manifest import require_complete
+from pgv.reports.tables import FOAS, OVERALL, REMOVED, Schema, segment_dir_name
 
 __all__ = ["RunData", "SegmentData", "load_run"]
 
 
 @dataclass(frozen=True)
 class SegmentData:
-    """One segment of a run: its manifest entry and its three tables (SPEC §8)."""
+    """One segment of a run: its manifest entry and its three tables (design §8)."""
 
     index: int
     info: dict[str, Any]

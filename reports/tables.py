@@ -1,4 +1,4 @@
-"""The per-segment CSV tables of a run folder: the one place that owns their schemas (SPEC §8).
+"""The per-segment CSV tables of a run folder: the one place that owns their schemas (design §8).
 
 Each table is RFC-4180 CSV (comma separated, CRLF line ends, one header row, no preamble). Frames are 0-based;
 ``time_s`` comes from the stream's timestamps. Coordinates are pixels, origin top-left, x right, y down.
@@ -20,6 +20,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import IO
+
+from pgv.reports.layout import segment_dir_name
 
 __all__ = [
     "BATCH_SUMMARY",
@@ -136,11 +138,6 @@ REMOVED = Schema(
 )
 
 SCHEMAS: tuple[Schema, ...] = (FOAS, OVERALL, REMOVED)
-
-
-def segment_dir_name(segment: int) -> str:
-    """Folder name of a 1-based segment: ``segment_<k>``."""
-    return f"segment_{segment}"
 
 
 def format_value(value: object, fmt: str) -> str:

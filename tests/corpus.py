@@ -1,4 +1,4 @@
-"""Broken and degenerate inputs for the bad-input, interruption and fuzz tests (SPEC §13), made on the fly.
+"""Broken and degenerate inputs for the bad-input, interruption and fuzz tests (design §13), made on the fly.
 
 Valid videos are written with OpenCV's ``mp4v`` encoder, the one pgv itself uses. Broken ones are made from
 them in Python, knowing just enough of the MP4 (ISO-BMFF) layout: a file is a sequence of boxes (4-byte
@@ -21,9 +21,9 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from perceptibility.classify import STATUS_OK, STATUS_TIED, STATUSES
-from reports.manifest import MANIFEST_NAME, STATUS_COMPLETE, STATUS_RUNNING, read_manifest
-from reports.tables import OVERALL, SCHEMAS, segment_dir_name
+from pgv.perceptibility.classify import STATUS_OK, STATUS_TIED, STATUSES
+from pgv.reports.manifest import MANIFEST_NAME, STATUS_COMPLETE, STATUS_RUNNING, read_manifest
+from pgv.reports.tables import OVERALL, SCHEMAS, segment_dir_name
 
 #: Boxes that hold other boxes, on the way from ``moov`` to the sample tables.
 _CONTAINERS = frozenset({b"moov", b"trak", b"mdia", b"minf", b"stbl", b"edts", b"dinf"})
@@ -153,7 +153,7 @@ def corrupt_samples(data: bytes, frames: Sequence[int], *, seed: int = 0) -> byt
 
 
 def check_run_folder(run_dir: Path) -> dict[str, Any] | None:
-    """Assert what pgv promises of a run folder, whatever happened to the run (SPEC §8, §13); return its manifest.
+    """Assert what pgv promises of a run folder, whatever happened to the run (design §8, §13); return its manifest.
 
     No manifest (the run never started): no table either; returns None. A complete run: every segment of the
     manifest holds exactly its three tables under their final names, each with its schema's header and rows of

@@ -5,9 +5,9 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
-from perceptibility.synthetic.render import DiveSimulator, SimulationParams
-from perceptibility.synthetic.trajectory import TrajectoryParams
-from reports.truth import record_dive, truth_path_for
+from pgv.synthetic.render import DiveSimulator, SimulationParams
+from pgv.synthetic.trajectory import TrajectoryParams
+from pgv.synthetic.truth import record_dive, truth_path_for
 
 
 def make_dive(folder: Path, *, seed: int, duration_s: float, width: int = 640, height: int = 360,

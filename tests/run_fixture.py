@@ -1,4 +1,4 @@
-"""A small, realistic pgv run folder for tests, made without the analyzer (SPEC §8).
+"""A small, realistic pgv run folder for tests, made without the analyzer (design §8).
 
 A camera approaches a reef-like scene of coloured Gaussian blobs with a sinusoidal yaw sway; the video is
 the scene warped by that motion. FOAs are blob centres inside the attention mask, tracked by blob identity
@@ -19,8 +19,8 @@ import cv2
 import numpy as np
 from scipy.spatial import ConvexHull
 
-from reports.manifest import file_sha256, write_manifest
-from reports.tables import FOAS, OVERALL, REMOVED, SegmentTables, segment_dir_name
+from pgv.reports.manifest import file_sha256, write_manifest
+from pgv.reports.tables import FOAS, OVERALL, REMOVED, SegmentTables, segment_dir_name
 
 
 @dataclass(frozen=True)
@@ -78,7 +78,7 @@ def _to_image(points: np.ndarray, zoom: float, shift: np.ndarray, spec: FixtureS
 
 
 def _jacobian_rot2(uv: np.ndarray, f: float) -> np.ndarray:
-    """Stacked rotation-only interaction matrix (SPEC §2, columns ωx, ωy), shape (2N, 2)."""
+    """Stacked rotation-only interaction matrix (design §2, columns ωx, ωy), shape (2N, 2)."""
     u, v = uv[:, 0], uv[:, 1]
     rows = np.empty((len(uv), 2, 2))
     rows[:, 0, 0] = u * v / f

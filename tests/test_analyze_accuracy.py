@@ -1,7 +1,7 @@
 """The analyzer against ground truth (issue 4): FOAs on the target, and FOAs that follow physical points.
 
 Acceptance: in segments 2 and 3 at least 90% of FOA rows lie inside the target polygon, and the median
-10-frame drift (perceptibility.metrics.lagged_drift) is at most 3 px. Checked on the bundled sample and on a
+10-frame drift (pgv.evaluation.metrics.lagged_drift) is at most 3 px. Checked on the bundled sample and on a
 freshly generated dive of another seed; the whole-track error is printed beside them (``pytest -s``). On real
 footage the FOAs' frame-to-frame motion must agree with pyramidal Lucas–Kanade flow within 2 px (median).
 """
@@ -16,10 +16,10 @@ import pandas as pd
 import pytest
 from dives import make_dive
 
-from perceptibility.metrics import lagged_drift, points_in_polygon, track_error
-from perceptibility.params import AnalysisParams
-from reports.run import analyze_video
-from reports.truth import read_truth
+from pgv.evaluation.metrics import lagged_drift, points_in_polygon, track_error
+from pgv.perceptibility.params import AnalysisParams
+from pgv.run import analyze_video
+from pgv.synthetic.truth import read_truth
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLE = ROOT / "sample_data" / "reef_approach.mp4"

@@ -13,8 +13,8 @@ import pytest
 from dives import make_dive
 from typer.testing import CliRunner
 
-from cli.app import app
-from reports.tables import SCHEMAS
+from pgv.cli.app import app
+from pgv.reports.tables import SCHEMAS
 
 runner = CliRunner()
 

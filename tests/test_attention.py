@@ -1,4 +1,4 @@
-"""Underwater saliency (perceptibility.attention): warm targets on water-tinted noise, N(·), flat frames."""
+"""Underwater saliency (pgv.perceptibility.attention): warm targets on water-tinted noise, N(·), flat frames."""
 
 from concurrent.futures import ThreadPoolExecutor
 
@@ -6,7 +6,7 @@ import cv2
 import numpy as np
 import pytest
 
-from perceptibility.attention import (
+from pgv.perceptibility.attention import (
     _AFTER,
     _BEFORE,
     _map_stack,
@@ -17,7 +17,7 @@ from perceptibility.attention import (
     saliency_from_lab,
     saliency_map,
 )
-from perceptibility.params import AttentionParams
+from pgv.perceptibility.params import AttentionParams
 
 # Blue-green water (BGR) and two blobs at the same RGB distance from it: one warm, one bluer.
 WATER = np.array([150.0, 135.0, 70.0])

@@ -1,4 +1,4 @@
-"""``pgv analyze`` on bad, broken and degenerate input (SPEC §13): the exit code, one line on stderr, the run folder.
+"""``pgv analyze`` on bad, broken and degenerate input (design §13): the exit code, one line on stderr, the run folder.
 
 Every input is made here (see :mod:`corpus`). A failure exits 1 (2 for a usage error) with exactly one line on
 stderr under ``--quiet``, checked at the file-descriptor level, so FFmpeg and OpenCV must not add lines of their
@@ -22,10 +22,10 @@ import pytest
 from corpus import check_run_folder, corrupt_samples, faststart, reef_frames, write_video
 from typer.testing import CliRunner
 
-from cli.app import app
-from perceptibility.classify import STATUS_TOO_FEW_FOAS
-from reports.manifest import STATUS_FAILED
-from reports.tables import SCHEMAS, segment_dir_name
+from pgv.cli.app import app
+from pgv.perceptibility.classify import STATUS_TOO_FEW_FOAS
+from pgv.reports.manifest import STATUS_FAILED
+from pgv.reports.tables import SCHEMAS, segment_dir_name
 
 runner = CliRunner()
 

@@ -15,12 +15,13 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
-import reports.batch as batch_module
-from cli.app import app
-from perceptibility.params import AnalysisParams
-from reports.batch import BatchVideo, completed_run, find_videos, run_video
-from reports.manifest import file_sha256, read_manifest
-from reports.tables import BATCH_SUMMARY
+import pgv.batch.plan as batch_module
+from pgv.batch.job import run_video
+from pgv.batch.plan import BatchVideo, completed_run, find_videos
+from pgv.cli.app import app
+from pgv.perceptibility.params import AnalysisParams
+from pgv.reports.manifest import file_sha256, read_manifest
+from pgv.reports.tables import BATCH_SUMMARY
 
 runner = CliRunner()
 TINY = ["--duration", "1", "--size", "160x96"]  # 20 frames, analyzed in a fraction of a second
@@ -180,7 +181,7 @@ def test_a_run_is_complete_only_for_the_same_file_status_parameters_and_overlay(
     params = AnalysisParams()
     skipped = completed_run(video, params)
     assert skipped is not None and skipped.status == "skipped" and skipped.frames == 20
-    assert completed_run(video, AnalysisParams.from_options(n_foas=params.tracking.n_foas + 1)) is None
+    assert completed_run(video, AnalysisParams.from_options(foas=params.tracking.n_foas + 1)) is None
     assert completed_run(video, params, overlay=True) is None
     assert completed_run(BatchVideo("x", tmp_path / "missing.mp4", video.run_dir), params) is None
     assert completed_run(BatchVideo("x", video.path, tmp_path / "no-run"), params) is None

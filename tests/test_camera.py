@@ -1,11 +1,11 @@
-"""Camera: intrinsics, and the one conversion between pixel, centred and normalized coordinates (SPEC §2)."""
+"""Camera: intrinsics, and the one conversion between pixel, centred and normalized coordinates (design §2)."""
 
 import math
 
 import numpy as np
 import pytest
 
-from perceptibility.camera import DEFAULT_HFOV_DEG, Camera
+from pgv.perceptibility.camera import DEFAULT_HFOV_DEG, Camera
 
 
 def test_default_principal_point_is_the_image_centre_between_pixel_centres():

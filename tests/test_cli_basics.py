@@ -5,8 +5,8 @@ import sys
 
 from typer.testing import CliRunner
 
-from cli.app import app
 from pgv import __version__
+from pgv.cli.app import app
 
 runner = CliRunner()
 

@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from cli.app import app
-from perceptibility.evaluation import target_offsets
-from perceptibility.params import AnalysisParams, ServoParams
-from perceptibility.servo import YawServo, servo_error
-from perceptibility.synthetic import DiveSimulator, SimulationParams, TrajectoryParams
-from perceptibility.synthetic.closed_loop import (
+from pgv.cli.app import app
+from pgv.evaluation.labels import target_offsets
+from pgv.perceptibility.params import AnalysisParams, ServoParams
+from pgv.perceptibility.servo import YawServo, servo_error
+from pgv.synthetic import DiveSimulator, SimulationParams, TrajectoryParams
+from pgv.synthetic.closed_loop import (
     VehicleParams,
     YawVehicle,
     centring_summary,
@@ -23,8 +23,8 @@ from perceptibility.synthetic.closed_loop import (
     open_loop_yaw,
     yaw_disturbance,
 )
-from reports.truth import read_truth, truth_path_for
-from reports.video import VideoSource
+from pgv.synthetic.truth import read_truth, truth_path_for
+from pgv.video.source import VideoSource
 
 runner = CliRunner()
 SMALL = SimulationParams(seed=2, width=320, height=180, fps=10.0, trajectory=TrajectoryParams(duration_s=4.0))

@@ -1,10 +1,10 @@
-"""Ruderman lαβ of known colours and the per-frame channel stretch (perceptibility.colour)."""
+"""Ruderman lαβ of known colours and the per-frame channel stretch (pgv.perceptibility.colour)."""
 
 import cv2
 import numpy as np
 import pytest
 
-from perceptibility.colour import _BGR_TO_LMS, _LMS_TO_LAB, bgr_to_lab, stretch_lab
+from pgv.perceptibility.colour import _BGR_TO_LMS, _LMS_TO_LAB, bgr_to_lab, stretch_lab
 
 
 def _lab_of(bgr):

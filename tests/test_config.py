@@ -2,7 +2,7 @@
 
 import pytest
 
-from cli.config import load_config, resolve
+from pgv.cli.config import load_config, resolve
 from pgv.errors import UsageError
 
 

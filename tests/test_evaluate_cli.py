@@ -11,14 +11,14 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from cli.app import app
-from perceptibility import Camera, classify_vertices, hull_centre
-from perceptibility.synthetic import CameraPose, FrameTruth, clip_plane_polygon, depth_at_centre
-from perceptibility.synthetic import plane_to_image_homography as homography
-from perceptibility.synthetic import project_plane_points as project
-from reports.manifest import write_manifest
-from reports.tables import FOAS, OVERALL, REMOVED, SegmentTables, segment_dir_name
-from reports.truth import DiveTruth, write_truth
+from pgv.cli.app import app
+from pgv.perceptibility import Camera, classify_vertices, hull_centre
+from pgv.reports.manifest import write_manifest
+from pgv.reports.tables import FOAS, OVERALL, REMOVED, SegmentTables, segment_dir_name
+from pgv.synthetic import CameraPose, FrameTruth, clip_plane_polygon, depth_at_centre
+from pgv.synthetic import plane_to_image_homography as homography
+from pgv.synthetic import project_plane_points as project
+from pgv.synthetic.truth import DiveTruth, write_truth
 
 runner = CliRunner()
 CAMERA = Camera.from_hfov(160, 120)
@@ -53,7 +53,7 @@ def _build_run(run_dir, truth: DiveTruth, status: str = "complete"):
             ids = np.flatnonzero(CAMERA.contains(xy))
             xy = xy[ids]
             on_target += int(np.sum(ids < 4))
-            c = classify_vertices(xy, CAMERA)
+            c = classify_vertices(xy, CAMERA, rule="paper")
             without = np.full(len(ids), np.nan)
             without[c.vertices] = c.perceptibility_without
             common = {"frame": t, "time_s": t / FPS}

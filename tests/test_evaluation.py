@@ -1,4 +1,4 @@
-"""The metrics of ``pgv evaluate`` on constructed cases where the answer is known (SPEC §10)."""
+"""The metrics of ``pgv evaluate`` on constructed cases where the answer is known (design §10)."""
 
 import itertools
 import math
@@ -6,8 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from perceptibility import Camera, classify_vertices
-from perceptibility.evaluation import (
+from pgv.evaluation.labels import (
     classify_rows,
     frames_to_exit,
     identity_switches,
@@ -21,8 +20,9 @@ from perceptibility.evaluation import (
     track_lengths,
     velocity_frames_to_exit,
 )
-from perceptibility.metrics import apply_homography
-from perceptibility.synthetic.geometry import CameraPose, plane_to_image_homography
+from pgv.evaluation.metrics import apply_homography
+from pgv.perceptibility import Camera, classify_vertices
+from pgv.synthetic.geometry import CameraPose, plane_to_image_homography
 
 CAMERA = Camera(160, 120, 80.0)
 
@@ -195,7 +195,7 @@ def test_classify_rows_reproduces_each_rule_and_scores_its_margin():
 
 
 def test_on_an_approach_outer_vertices_exit_and_the_literal_rule_anticipates_the_wrong_ones():
-    """Pure zoom: the outermost points leave first; ω₋ⱼ is lowest for them (SPEC §3 note)."""
+    """Pure zoom: the outermost points leave first; ω₋ⱼ is lowest for them (design §3 note)."""
     Hs = approach(40, start_m=2.5, end_m=0.5, sway_deg=0.0)
     angles = np.linspace(0, 2 * np.pi, 9)[:-1]
     plane = np.column_stack([np.cos(angles), np.sin(angles)]) * np.linspace(0.3, 1.5, 8)[:, None] * [1.0, 0.6]

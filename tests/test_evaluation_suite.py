@@ -4,8 +4,8 @@ import math
 
 import pytest
 
-from reports.evaluate import PREDICTORS
-from scripts import evaluation_suite as suite
+from pgv.evaluation import suite
+from pgv.evaluation.report import PREDICTORS
 
 
 def row(label, turbidity, *, auc, tp, predicted, on_target=0.5):

@@ -1,4 +1,4 @@
-"""Figures of a run folder (SPEC §9): every figure for every segment, with data, units and consistent colours."""
+"""Figures of a run folder (design §9): every figure for every segment, with data, units and consistent colours."""
 
 import cv2
 import numpy as np
@@ -9,9 +9,9 @@ from matplotlib.lines import Line2D
 from run_fixture import build_run
 
 from pgv.errors import InputError, UsageError
-from reports import figures
-from reports.annotate import foa_colour, foa_colour_bgr
-from reports.figures import fig5_frame_index, load_run, plot_run
+from pgv.reports import figures
+from pgv.reports.annotate import foa_colour, foa_colour_bgr
+from pgv.reports.figures import fig5_frame_index, load_run, plot_run
 
 SEGMENT_STEMS = (
     "fig5_frames",

@@ -1,4 +1,4 @@
-"""Decoding ahead in a forked process (reports.forked, reports.run's prefetch): order, summary, errors, stopping,
+"""Decoding ahead in a forked process (pgv.video.forked, pgv.run's prefetch): order, summary, errors, stopping,
 a child that dies, the work balance, and the same run either way."""
 
 import contextlib
@@ -12,11 +12,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from perceptibility.params import AnalysisParams
-from perceptibility.pipeline import Analyzer
 from pgv.errors import InputError
-from reports.forked import DecodingProcessLost, ForkPrefetcher, fork_available
-from reports.run import analyze_video
+from pgv.perceptibility.params import AnalysisParams
+from pgv.perceptibility.pipeline import Analyzer
+from pgv.run import analyze_video
+from pgv.video.forked import DecodingProcessLost, ForkPrefetcher, fork_available
 
 SAMPLE_VIDEO = Path(__file__).resolve().parents[1] / "sample_data" / "reef_approach.mp4"
 

@@ -1,4 +1,4 @@
-"""Bounded fuzzing of ``pgv analyze`` (SPEC §13): mutated small videos never crash, hang or end falsely complete.
+"""Bounded fuzzing of ``pgv analyze`` (design §13): mutated small videos never crash, hang or end falsely complete.
 
 A fixed seed mutates a tiny clip (recorded with its index last, and with it first) a few hundred times: bit flips,
 truncation, inserted junk, deleted or zeroed ranges, damage to the index and to box sizes. Each copy is analyzed
@@ -25,8 +25,8 @@ import pytest
 from corpus import check_run_folder, faststart, reef_frames, write_video
 from typer.testing import CliRunner
 
-from cli.app import app
-from reports.manifest import STATUS_COMPLETE, STATUS_FAILED
+from pgv.cli.app import app
+from pgv.reports.manifest import STATUS_COMPLETE, STATUS_FAILED
 
 SEED = 20_240_913
 CASES = 300

@@ -10,9 +10,9 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from scipy.spatial import ConvexHull
 
-from perceptibility import hull
-from perceptibility.camera import Camera
-from perceptibility.classify import (
+from pgv.perceptibility import hull
+from pgv.perceptibility.camera import Camera
+from pgv.perceptibility.classify import (
     EQUAL_RTOL,
     RULES,
     STATUS_DEGENERATE_HULL,
@@ -22,8 +22,8 @@ from perceptibility.classify import (
     STATUSES,
     classify_vertices,
 )
-from perceptibility.hull import COLLINEAR_RTOL, hull_centre, hull_vertices, hull_vertices_and_centre
-from perceptibility.measure import individual_perceptibility, leave_one_out, overall_perceptibility
+from pgv.perceptibility.hull import COLLINEAR_RTOL, hull_centre, hull_vertices, hull_vertices_and_centre
+from pgv.perceptibility.measure import individual_perceptibility, leave_one_out, overall_perceptibility
 
 CAM = Camera(1280, 720, 640.0)
 DETERMINISTIC = settings(derandomize=True, max_examples=60, deadline=None, database=None)
@@ -376,7 +376,7 @@ def test_classification_is_the_separate_public_calls_bit_for_bit(dive, task, rul
 
 
 def test_the_paper_rule_removes_the_inner_vertex_and_contribution_the_outer_ones():
-    # Four corners and one vertex nearer the centre (SPEC §3 note): the paper's literal rule removes the inner one.
+    # Four corners and one vertex nearer the centre (design §3 note): the paper's literal rule removes the inner one.
     pts = CAM.to_pixels([[300, 200], [-300, 200], [300, -200], [-300, -200], [0, -250], [10, 5]])
     np.testing.assert_array_equal(classify_vertices(pts, CAM, "paper").removed, [4])
     assert sorted(classify_vertices(pts, CAM, "contribution").removed.tolist()) == [0, 1, 2, 3]
@@ -421,7 +421,7 @@ def test_degenerate_frames_classify_nothing_and_say_why(points, status, rule):
 
 def test_classification_is_frozen_with_read_only_arrays_and_masks():
     pts = CAM.to_pixels([[300, 200], [-300, 200], [300, -200], [-300, -200], [0, -250], [10, 5]])
-    result = classify_vertices(pts, CAM)
+    result = classify_vertices(pts, CAM, rule="paper")
     assert result.status in STATUSES
     with pytest.raises(dataclasses.FrozenInstanceError):
         result.threshold = 0.0  # type: ignore[misc]

@@ -1,4 +1,4 @@
-"""Interrupting ``pgv analyze`` (SPEC §8, §13): nothing half-written, never a run marked complete that is not.
+"""Interrupting ``pgv analyze`` (design §8, §13): nothing half-written, never a run marked complete that is not.
 
 ``python -m pgv analyze`` runs as a child process on a simulated dive long enough to be caught mid-run: the test
 waits until the manifest says ``running`` and rows have reached a temporary table, then signals it. SIGINT and
@@ -22,11 +22,11 @@ import pytest
 from corpus import check_run_folder
 from typer.testing import CliRunner
 
-from cli.app import app
-from perceptibility.synthetic.render import DiveSimulator, SimulationParams
-from perceptibility.synthetic.trajectory import TrajectoryParams
-from reports.manifest import MANIFEST_NAME, STATUS_INTERRUPTED, STATUS_RUNNING
-from reports.truth import record_dive
+from pgv.cli.app import app
+from pgv.reports.manifest import MANIFEST_NAME, STATUS_INTERRUPTED, STATUS_RUNNING
+from pgv.synthetic.render import DiveSimulator, SimulationParams
+from pgv.synthetic.trajectory import TrajectoryParams
+from pgv.synthetic.truth import record_dive
 
 runner = CliRunner()
 
@@ -135,10 +135,10 @@ def test_sigkill_leaves_the_run_marked_running_and_force_redoes_it(dive, referen
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
 def test_a_signal_while_the_run_finishes_leaves_it_complete(tmp_path, monkeypatch, signum):
     """An interrupt after the tables have their final names and before the manifest says so is held until then."""
-    from perceptibility.params import AnalysisParams
     from pgv.errors import Interrupted
-    from reports.run import analyze_video
-    from reports.video import VideoSource
+    from pgv.perceptibility.params import AnalysisParams
+    from pgv.run import analyze_video
+    from pgv.video.source import VideoSource
 
     sample = Path(__file__).resolve().parents[1] / "sample_data" / "reef_approach.mp4"
     warnings = VideoSource.warnings

@@ -1,11 +1,11 @@
-"""Interaction matrix: SPEC §2's L (ViSP convention), the corrected Eq. 3, and agreement with a real pinhole."""
+"""Interaction matrix: design §2's L (ViSP convention), the corrected Eq. 3, and agreement with a real pinhole."""
 
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from perceptibility.camera import Camera
-from perceptibility.jacobian import TASKS, VELOCITY_COMPONENTS, interaction_matrix, task_dimension
+from pgv.perceptibility.camera import Camera
+from pgv.perceptibility.jacobian import TASKS, VELOCITY_COMPONENTS, interaction_matrix, task_dimension
 
 SQUARE = Camera(1280, 720, 640.0)
 #: Non-square pixels and an off-centre principal point, so that fx/fy and cx/cy mix-ups show.

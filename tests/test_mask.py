@@ -1,9 +1,9 @@
-"""Mask schedule (SPEC §6): segments, scales, boxes."""
+"""Mask schedule (design §6): segments, scales, boxes."""
 
 import pytest
 
-from perceptibility.mask import MaskSchedule, mask_box
-from perceptibility.params import MaskParams, parse_boundaries, parse_scales
+from pgv.perceptibility.mask import MaskSchedule, mask_box
+from pgv.perceptibility.params import MaskParams, parse_boundaries, parse_scales
 
 
 def test_default_three_equal_segments_with_paper_scales():

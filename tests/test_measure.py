@@ -6,9 +6,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from perceptibility.camera import Camera
-from perceptibility.jacobian import interaction_matrix, task_dimension
-from perceptibility.measure import (
+from pgv.perceptibility.camera import Camera
+from pgv.perceptibility.jacobian import interaction_matrix, task_dimension
+from pgv.perceptibility.measure import (
     greedy_select,
     individual_from_jacobian,
     individual_perceptibility,
@@ -153,7 +153,7 @@ def test_fast_leave_one_out_equals_naive_property(dive, task, camera):
     naive = leave_one_out(pts, camera, task=task, depths=z, method="naive")
     np.testing.assert_allclose(fast, naive, rtol=1e-9, atol=0)
     if 2 * len(pts) - 2 >= task_dimension(task):
-        # Removing a point never increases ω while k - 2 >= m rows remain (SPEC §3 note).
+        # Removing a point never increases ω while k - 2 >= m rows remain (design §3 note).
         assert np.all(fast <= overall_perceptibility(pts, camera, task, z) * (1 + 1e-12))
 
 
@@ -169,7 +169,7 @@ def test_fast_leave_one_out_falls_back_where_removal_makes_the_rest_singular():
 
 def test_leave_one_out_can_exceed_the_overall_once_fewer_rows_than_m_remain():
     # full6 with 2 points: ω has 4 singular values and ω₋ⱼ 2. Two nearly coincident points add two tiny singular
-    # values, so each alone has a higher ω than the pair (SPEC §3's "removing never increases ω" needs k - 2 >= m).
+    # values, so each alone has a higher ω than the pair (design §3's "removing never increases ω" needs k - 2 >= m).
     pts, z = np.array([[600.0, 300.0], [600.01, 300.0]]), np.array([10.0, 10.0])
     assert np.all(leave_one_out(pts, CAM, task="full6", depths=z) > overall_perceptibility(pts, CAM, "full6", z))
 
@@ -183,7 +183,7 @@ def test_leave_one_out_can_exceed_the_overall_once_fewer_rows_than_m_remain():
 )
 def test_rot2_leave_one_out_falls_as_the_point_is_farther_from_the_centre(others, angle, r0, gaps):
     # Three probes on one ray from the centre: JⱼᵀJⱼ = f²I + (2r² + r⁴/f²) t tᵀ (t tangential) grows with r, so the
-    # set without the farther probe keeps less (SPEC §3 note: the literal rule removes inner vertices).
+    # set without the farther probe keeps less (design §3 note: the literal rule removes inner vertices).
     radii = r0 + np.cumsum([0.0, *gaps])
     probes = CAM.to_pixels(radii[:, None] * [np.cos(angle), np.sin(angle)])
     pts = np.vstack([probes, others])

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from perceptibility.metrics import apply_homography, lagged_drift, points_in_polygon, track_error
+from pgv.evaluation.metrics import apply_homography, lagged_drift, points_in_polygon, track_error
 
 
 def _homographies(n_frames, rng):

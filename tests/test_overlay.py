@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 from run_fixture import FixtureSpec, build_run
 
-from reports.annotate import CENTRE_BGR, REMOVED_BGR, VERTEX_BGR, draw_analysis, foa_colour_bgr
-from reports.figures import frame_annotation, load_run
-from reports.overlay import OverlayWriter, result_annotation
+from pgv.reports.annotate import CENTRE_BGR, REMOVED_BGR, VERTEX_BGR, draw_analysis, foa_colour_bgr
+from pgv.reports.figures import frame_annotation, load_run
+from pgv.reports.overlay import OverlayWriter, result_annotation
 
 W, H = 200, 160
 SQUARE = np.array([[60.0, 40.0], [140.0, 40.0], [140.0, 120.0], [60.0, 120.0], [100.0, 70.0]])

@@ -8,7 +8,7 @@ import pytest
 from run_fixture import FixtureSpec, build_run
 from typer.testing import CliRunner
 
-from cli.app import app
+from pgv.cli.app import app
 
 runner = CliRunner()
 SMALL = FixtureSpec(frames_per_segment=6, width=160, height=120, n_blobs=300)

@@ -1,4 +1,4 @@
-"""Decoding ahead in a background thread (reports.prefetch; Analyzer.prepare): order, bounded lead, errors, stop."""
+"""Decoding ahead in a background thread (pgv.video.prefetch; Analyzer.prepare): order, bounded lead, errors, stop."""
 
 import threading
 
@@ -6,12 +6,12 @@ import cv2
 import numpy as np
 import pytest
 
-from perceptibility.camera import Camera
-from perceptibility.mask import MaskSchedule
-from perceptibility.params import AnalysisParams
-from perceptibility.pipeline import Analyzer
-from reports.prefetch import Prefetcher
-from reports.video import VideoSource
+from pgv.perceptibility.camera import Camera
+from pgv.perceptibility.mask import MaskSchedule
+from pgv.perceptibility.params import AnalysisParams
+from pgv.perceptibility.pipeline import Analyzer
+from pgv.video.prefetch import Prefetcher
+from pgv.video.source import VideoSource
 
 
 class _Source:

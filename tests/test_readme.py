@@ -2,7 +2,7 @@
 
 from pathlib import Path
 
-from reports.tables import SCHEMAS
+from pgv.reports.tables import SCHEMAS
 
 README = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
 

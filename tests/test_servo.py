@@ -1,13 +1,13 @@
-"""PD servo on the hull-centre error (SPEC §7): the law, and a sign that turns the camera towards the target."""
+"""PD servo on the hull-centre error (design §7): the law, and a sign that turns the camera towards the target."""
 
 import math
 
 import numpy as np
 import pytest
 
-from perceptibility.camera import Camera
-from perceptibility.jacobian import interaction_matrix
-from perceptibility.servo import PDServo, PitchServo, YawServo, servo_error
+from pgv.perceptibility.camera import Camera
+from pgv.perceptibility.jacobian import interaction_matrix
+from pgv.perceptibility.servo import PDServo, PitchServo, YawServo, servo_error
 
 CAM = Camera(1280, 720, 640.0, 600.0, cx=630.0, cy=350.0)
 

@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from cli.app import app
+from pgv.cli.app import app
 from pgv.errors import InputError
-from reports.truth import read_truth, truth_path_for
-from reports.video import VideoSource
+from pgv.synthetic.truth import read_truth, truth_path_for
+from pgv.video.source import VideoSource
 
 runner = CliRunner()
 ARGS = ["simulate", "--seed", "3", "--duration", "1", "--fps", "10", "--size", "320x180", "--quiet"]

@@ -1,4 +1,4 @@
-"""Superpixel candidates (perceptibility.superpixels): full-frame coordinates, ranking, descriptors, SLIC."""
+"""Superpixel candidates (pgv.perceptibility.superpixels): full-frame coordinates, ranking, descriptors, SLIC."""
 
 import dataclasses
 from concurrent.futures import ThreadPoolExecutor
@@ -7,9 +7,9 @@ import cv2
 import numpy as np
 import pytest
 
-from perceptibility.attention import downsample, lab_for_attention
-from perceptibility.params import AttentionParams, SuperpixelParams
-from perceptibility.superpixels import _blocks, _local_kmeans, _sums, _to_blocks, find_candidates, slic_labels
+from pgv.perceptibility.attention import downsample, lab_for_attention
+from pgv.perceptibility.params import AttentionParams, SuperpixelParams
+from pgv.perceptibility.superpixels import _blocks, _local_kmeans, _sums, _to_blocks, find_candidates, slic_labels
 
 WATER = np.array([150.0, 135.0, 70.0])  # BGR
 WARM = np.array([60.0, 110.0, 230.0])

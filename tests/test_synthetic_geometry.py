@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from perceptibility.camera import Camera
-from perceptibility.synthetic import (
+from pgv.perceptibility.camera import Camera
+from pgv.synthetic import (
     CameraPose,
     Trajectory,
     TrajectoryParams,

@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 import pytest
 
-from perceptibility.synthetic import (
+from pgv.synthetic import (
     CameraPose,
     ClipmapTexture,
     DiveRenderer,
@@ -23,7 +23,7 @@ from perceptibility.synthetic import (
     backproject_pixels,
     project_plane_points,
 )
-from perceptibility.synthetic.scene import ALBEDO_LUT
+from pgv.synthetic.scene import ALBEDO_LUT
 
 #: Everything between the reef and the pixels that is not geometry switched off.
 CLEAN = {

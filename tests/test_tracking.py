@@ -1,4 +1,4 @@
-"""FOA tracking (perceptibility.tracking): matching, gate, replacement, spacing, LK refinement, real footage."""
+"""FOA tracking (pgv.perceptibility.tracking): matching, gate, replacement, spacing, LK refinement, real footage."""
 
 import itertools
 from pathlib import Path
@@ -7,9 +7,9 @@ import cv2
 import numpy as np
 import pytest
 
-from perceptibility.params import TrackingParams
-from perceptibility.superpixels import Candidates, find_candidates
-from perceptibility.tracking import FoaSet, FoaTracker
+from pgv.perceptibility.params import TrackingParams
+from pgv.perceptibility.superpixels import Candidates, find_candidates
+from pgv.perceptibility.tracking import FoaSet, FoaTracker
 
 REAL_CLIP = Path(__file__).resolve().parents[2] / "shared" / "real" / "aquarium_rockwall_fish.mp4"
 # The test scenes' saliency is peakier than a reef's: admit weaker candidates so that N = 10 FOAs exist.

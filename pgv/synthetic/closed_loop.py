@@ -1,4 +1,4 @@
-"""Closed-loop dives: pgv's own pipeline steers the simulated vehicle's yaw while the dive is rendered (SPEC §10).
+"""Closed-loop dives: pgv's own pipeline steers the simulated vehicle's yaw while the dive is rendered (design §10).
 
 For each frame ``k`` at ``t_k = k / fps``:
 
@@ -8,7 +8,7 @@ For each frame ``k`` at ``t_k = k / fps``:
    itself is unchanged;
 2. the frame is rendered from that pose (:meth:`.render.DiveRenderer.render`) and its truth is the truth of the
    flown pose;
-3. the pipeline analyzes the frame (:meth:`perceptibility.pipeline.Analyzer.process`) and commands a yaw rate;
+3. the pipeline analyzes the frame (:meth:`pgv.perceptibility.pipeline.Analyzer.process`) and commands a yaw rate;
 4. the vehicle follows the command until the next frame (:class:`YawVehicle`), so a command acts one frame after
    the image it was computed from, while the drift turns it as well.
 
@@ -16,10 +16,10 @@ The open-loop comparison (:func:`open_loop_truths`) is the same vehicle with the
 heading error and the same drift (the same seed), so its heading error accumulates as a real vehicle's does without
 visual feedback.
 
-Sign convention: a positive yaw-rate command turns the camera right (:mod:`perceptibility.servo`) and a positive
+Sign convention: a positive yaw-rate command turns the camera right (:mod:`pgv.perceptibility.servo`) and a positive
 yaw turns the optical axis right (:mod:`.geometry`), so the turned yaw ``ψ`` is the integral of the yaw rate.
 
-The plant, for tuning the servo: a yaw rate ``ω`` moves an image point near the centre by ``u̇ ≈ -f·ω`` (SPEC §2,
+The plant, for tuning the servo: a yaw rate ``ω`` moves an image point near the centre by ``u̇ ≈ -f·ω`` (design §2,
 ``-(f² + u²)/f · ωy``), so the proportional law ``ω = kp·e`` closes ``ė = -f·kp·e``: a time constant
 ``1 / (f·kp)`` seconds, before the vehicle's lag and the one-frame latency.
 
@@ -37,12 +37,12 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from perceptibility.camera import Camera
-from perceptibility.evaluation import target_offsets
-from perceptibility.mask import MaskSchedule
-from perceptibility.params import AnalysisParams
-from perceptibility.pipeline import Analyzer, FrameResult
-from perceptibility.synthetic.render import DiveSimulator, FrameTruth, SimulatedFrame
+from pgv.evaluation.labels import target_offsets
+from pgv.perceptibility.camera import Camera
+from pgv.perceptibility.mask import MaskSchedule
+from pgv.perceptibility.params import AnalysisParams
+from pgv.perceptibility.pipeline import Analyzer, FrameResult
+from pgv.synthetic.render import DiveSimulator, FrameTruth, SimulatedFrame
 
 __all__ = [
     "CENTRED_FRACTION",

@@ -27,8 +27,8 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from pgv.atomic import atomic_path
 from pgv.errors import InputError
-from reports.atomic import atomic_path
 
 __all__ = ["FOURCC", "VideoFrame", "VideoSource", "VideoWriter"]
 
@@ -218,7 +218,7 @@ class VideoSource:
         return {name: getattr(self, name) for name in _COUNTERS}
 
     def restore_counters(self, counters: dict[str, Any]) -> None:
-        """Take the counters of an iteration made elsewhere (e.g. in a :class:`reports.forked.ForkPrefetcher`)."""
+        """Take the counters of an iteration made elsewhere (e.g. in a :class:`pgv.video.forked.ForkPrefetcher`)."""
         for name in _COUNTERS:
             setattr(self, name, counters[name])
 

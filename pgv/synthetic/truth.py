@@ -15,7 +15,7 @@ Format (``"format": "pgv-truth"``, ``"format_version": 1``; UTF-8 JSON, one fram
     ``target_polygon_m``: the target region's outline in reef-plane coordinates (metres, X right, Y down, origin at
     the target centre); ``conventions``: the frames and angles, in words.
 ``parameters``
-    Every simulation parameter (:class:`perceptibility.synthetic.SimulationParams`), nested; a closed-loop dive
+    Every simulation parameter (:class:`pgv.synthetic.SimulationParams`), nested; a closed-loop dive
     (``pgv simulate --closed-loop``) adds ``closed_loop``: the vehicle's yaw response and the parameters of the
     pipeline that steered it. Its frames are the flown poses.
 ``frames``
@@ -26,7 +26,7 @@ Format (``"format": "pgv-truth"``, ``"format_version": 1``; UTF-8 JSON, one fram
     ``target_polygon_px`` (the target outline projected and clipped to the image, ``[[x, y], ...]``; empty when
     out of view).
 
-Files are written atomically (:mod:`reports.atomic`). Numbers are rounded (pixels to 1e-4, metres and degrees to
+Files are written atomically (:mod:`pgv.atomic`). Numbers are rounded (pixels to 1e-4, metres and degrees to
 1e-7, times to 1e-9, ``H`` to 12 significant digits), so the same dive gives byte-identical files.
 """
 
@@ -42,18 +42,18 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from perceptibility.camera import Camera
-from perceptibility.synthetic import (
+from pgv import __version__
+from pgv.atomic import write_text_atomic
+from pgv.errors import InputError
+from pgv.perceptibility.camera import Camera
+from pgv.synthetic import (
     DiveSimulator,
     FrameTruth,
     SimulatedFrame,
     backproject_pixels,
     project_plane_points,
 )
-from pgv import __version__
-from pgv.errors import InputError
-from reports.atomic import write_text_atomic
-from reports.video import VideoWriter
+from pgv.video.source import VideoWriter
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "DiveTruth", "read_truth", "record_dive", "truth_path_for", "write_truth"]
 
@@ -141,7 +141,7 @@ class DiveTruth:
         target_polygon_m: NDArray[np.float64],
         parameters: dict[str, Any],
     ) -> DiveTruth:
-        """Stack per-frame truths (:class:`perceptibility.synthetic.FrameTruth`)."""
+        """Stack per-frame truths (:class:`pgv.synthetic.FrameTruth`)."""
         return cls(
             camera=camera,
             hfov_deg=camera.hfov_deg,
@@ -281,7 +281,7 @@ def record_dive(
     frames : iterable of SimulatedFrame, optional
         The frames to record, in order, each with the truth of the pose it was rendered from; default
         ``simulator.frames()``, the open-loop dive. A closed-loop flight
-        (:func:`perceptibility.synthetic.closed_loop.fly_closed_loop`) passes its frames here.
+        (:func:`pgv.synthetic.closed_loop.fly_closed_loop`) passes its frames here.
     parameters : dict, optional
         Stored as the truth's ``parameters``; default ``simulator.params.to_dict()``.
     progress : callable, optional

@@ -1,11 +1,11 @@
-"""Decode ahead: iterate a frame source in a background thread, a few frames ahead of the analysis (SPEC §12).
+"""Decode ahead: iterate a frame source in a background thread, a few frames ahead of the analysis (design §12).
 
 OpenCV releases the GIL while it decodes and converts a frame, so a thread that decodes frame ``t + 1`` while the
 main thread analyzes frame ``t`` puts decoding on the second core: a run then takes about the longer of the two
 instead of their sum. The queue between them is bounded (``depth`` frames, 2–4 is plenty), so memory stays flat
 however long the video is.
 
-:class:`Prefetcher` wraps any iterable (pgv uses it on :class:`reports.video.VideoSource`). The wrapped iterable
+:class:`Prefetcher` wraps any iterable (pgv uses it on :class:`pgv.video.source.VideoSource`). The wrapped iterable
 is iterated entirely in the background thread, and iteration of the wrapper ends only after that thread has
 finished, so the source's counters (``decode_s``, ``decode_failures``, …) are final and safe to read once the
 loop is over. An exception raised by the source is re-raised in the consumer, with its traceback. When the
@@ -48,7 +48,7 @@ class Prefetcher(Generic[T]):
     Parameters
     ----------
     source : iterable
-        What to iterate, e.g. a :class:`reports.video.VideoSource`. It is iterated (and so opened) afresh each
+        What to iterate, e.g. a :class:`pgv.video.source.VideoSource`. It is iterated (and so opened) afresh each
         time the prefetcher is.
     depth : int
         Largest number of items waiting in the queue; bounds the memory held ahead, ``>= 1``.

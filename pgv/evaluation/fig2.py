@@ -13,8 +13,8 @@ setup is not published; here it is:
 * **Setup "turn"**: the camera at distance ``d`` on the sheet's normal, turned (yaw) by the angle; at 0° it
   centres the target, otherwise the target moves off-centre towards the image edge.
 * Distances :data:`DISTANCES_M` (0.3–2 m), angles :data:`ANGLES_DEG` (−40…40°); pose conventions of
-  :mod:`perceptibility.synthetic.geometry`.
-* **ω**: overall perceptibility of the five points (SPEC §3) under ``full6`` (Eq. 2, each point's depth from the
+  :mod:`pgv.synthetic.geometry`.
+* **ω**: overall perceptibility of the five points (design §3) under ``full6`` (Eq. 2, each point's depth from the
   geometry) and ``rot2`` (Eq. 3, no depth). A configuration in which a point leaves the image is not drawn.
 
 :func:`fig2_perceptibility` computes the grid, :func:`fig2_figure` draws it, :func:`plot_fig2` writes the PNG
@@ -31,10 +31,10 @@ import numpy as np
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
-from perceptibility.camera import Camera
-from perceptibility.measure import overall_perceptibility
-from perceptibility.synthetic import CameraPose, depth_at_pixels, plane_to_image_homography, project_plane_points
-from reports.atomic import atomic_path
+from pgv.atomic import atomic_path
+from pgv.perceptibility.camera import Camera
+from pgv.perceptibility.measure import overall_perceptibility
+from pgv.synthetic import CameraPose, depth_at_pixels, plane_to_image_homography, project_plane_points
 
 __all__ = [
     "ANGLES_DEG",
@@ -54,7 +54,7 @@ PATTERN_M = np.array([[0.0, 0.0], [-0.1, -0.1], [0.1, -0.1], [0.1, 0.1], [-0.1, 
 DISTANCES_M = (0.3, 0.5, 0.75, 1.0, 1.5, 2.0)
 #: Camera orientations, degrees.
 ANGLES_DEG = tuple(float(a) for a in np.arange(-40, 41, 2))
-#: pgv's default camera (SPEC §2): 640 x 480 px, 90° horizontal field of view.
+#: pgv's default camera (design §2): 640 x 480 px, 90° horizontal field of view.
 CAMERA = Camera.from_hfov(640, 480)
 #: The two ways of varying the orientation (module docstring).
 SETUPS = ("arc", "turn")

@@ -1,6 +1,6 @@
-"""Decode ahead in a forked process: the frames' full-resolution work on the second core, without the GIL (SPEC §12).
+"""Decode ahead in a forked process: the frames' full-resolution work on the second core, without the GIL (design §12).
 
-:class:`reports.prefetch.Prefetcher` decodes in a thread. OpenCV releases the GIL while it decodes, but the
+:class:`pgv.video.prefetch.Prefetcher` decodes in a thread. OpenCV releases the GIL while it decodes, but the
 analysis is many small numpy calls that hold it, so the two threads wait on each other and both slow down.
 :class:`ForkPrefetcher` runs the producer in a child process made with ``fork()`` instead: the child starts
 instantly with the parent's state (the open video's path, the analyzer's parameters and mask schedule), decodes

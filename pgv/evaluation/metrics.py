@@ -1,4 +1,4 @@
-"""Accuracy of a run against a synthetic dive's truth: tracking drift and FOAs on the target (SPEC §10).
+"""Accuracy of a run against a synthetic dive's truth: tracking drift and FOAs on the target (design §10).
 
 Pure functions over arrays. The truth gives, per frame ``t``, the homography ``H_t`` from reef-plane
 coordinates (metres) to image pixels and the target region's outline in pixels.

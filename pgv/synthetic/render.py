@@ -21,8 +21,8 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from perceptibility.camera import DEFAULT_HFOV_DEG, Camera
-from perceptibility.synthetic.geometry import (
+from pgv.perceptibility.camera import DEFAULT_HFOV_DEG, Camera
+from pgv.synthetic.geometry import (
     CameraPose,
     clip_plane_polygon,
     depth_at_centre,
@@ -30,11 +30,11 @@ from perceptibility.synthetic.geometry import (
     plane_range_map,
     plane_to_image_homography,
 )
-from perceptibility.synthetic.scene import ReefScene, SceneParams, level_size_for
-from perceptibility.synthetic.sensor import Sensor, SensorParams
-from perceptibility.synthetic.snow import MarineSnow, SnowParams
-from perceptibility.synthetic.trajectory import Trajectory, TrajectoryParams
-from perceptibility.synthetic.water import Water, WaterParams
+from pgv.synthetic.scene import ReefScene, SceneParams, level_size_for
+from pgv.synthetic.sensor import Sensor, SensorParams
+from pgv.synthetic.snow import MarineSnow, SnowParams
+from pgv.synthetic.trajectory import Trajectory, TrajectoryParams
+from pgv.synthetic.water import Water, WaterParams
 
 __all__ = ["DiveRenderer", "DiveSimulator", "FrameTruth", "SimulatedFrame", "SimulationParams"]
 

@@ -21,7 +21,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from perceptibility.synthetic.trajectory import SmoothWander
+from pgv.synthetic.trajectory import SmoothWander
 
 __all__ = ["Water", "WaterParams"]
 

@@ -16,7 +16,7 @@ from typing import Literal
 
 import numpy as np
 
-from perceptibility.synthetic.geometry import CameraPose
+from pgv.synthetic.geometry import CameraPose
 
 __all__ = ["SmoothWander", "Trajectory", "TrajectoryParams"]
 

@@ -9,7 +9,7 @@ Radiance (linear, BGR) becomes an 8-bit BGR frame in the steps of a simple camer
 4. tone curve ``1 - exp(-x)`` (linear at the bottom, soft shoulder, never clips), gamma ``1 / gamma`` and an
    S-curve ``z + contrast · z (1 - z) (2z - 1)`` for the punch of a diving camera, applied as one lookup table.
 
-Lossy video compression happens later, when the frames are encoded (``reports.video``).
+Lossy video compression happens later, when the frames are encoded (``pgv.video.source``).
 """
 
 from __future__ import annotations

@@ -1,12 +1,12 @@
-"""Evaluate a run folder against its dive's truth file (SPEC §10, ``pgv evaluate``), per segment and overall.
+"""Evaluate a run folder against its dive's truth file (design §10, ``pgv evaluate``), per segment and overall.
 
-:func:`evaluate_run` reads a complete run (:func:`reports.runfolder.load_run`) and a truth
-(:func:`reports.truth.read_truth`), checks that they belong together, computes every metric of
-:mod:`perceptibility.evaluation` row by row on the whole run, and aggregates them over each segment's rows and
+:func:`evaluate_run` reads a complete run (:func:`pgv.reports.runfolder.load_run`) and a truth
+(:func:`pgv.synthetic.truth.read_truth`), checks that they belong together, computes every metric of
+:mod:`pgv.evaluation.labels` row by row on the whole run, and aggregates them over each segment's rows and
 frames and over the whole run. :func:`write_evaluation` writes the result as ``RUN/evaluation.json``;
 :func:`format_report` renders it as a table.
 
-Choices (each metric is defined in :mod:`perceptibility.evaluation`):
+Choices (each metric is defined in :mod:`pgv.evaluation.labels`):
 
 * Rows are computed on the whole run and then selected by segment, so a track that crosses a segment boundary
   keeps its first plane point and its velocity; a segment's track lengths count its own rows only.
@@ -33,9 +33,9 @@ import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
-from perceptibility.camera import Camera
-from perceptibility.classify import RULES
-from perceptibility.evaluation import (
+from pgv.atomic import write_text_atomic
+from pgv.errors import InputError, UsageError
+from pgv.evaluation.labels import (
     DEFAULT_HORIZON_FRAMES,
     DEFAULT_SWITCH_TOLERANCE_PX,
     DEFAULT_VELOCITY_WINDOW,
@@ -50,17 +50,17 @@ from perceptibility.evaluation import (
     track_lengths,
     velocity_frames_to_exit,
 )
-from perceptibility.jacobian import TASKS
-from perceptibility.synthetic import depth_at_pixels
-from pgv.errors import InputError, UsageError
-from reports.atomic import write_text_atomic
-from reports.runfolder import RunData, load_run
-from reports.truth import DiveTruth, read_truth
+from pgv.perceptibility.camera import Camera
+from pgv.perceptibility.classify import RULES
+from pgv.perceptibility.jacobian import TASKS
+from pgv.reports.layout import EVALUATION_NAME
+from pgv.reports.runfolder import RunData, load_run
+from pgv.synthetic import depth_at_pixels
+from pgv.synthetic.truth import DiveTruth, read_truth
 
 __all__ = ["EVALUATION_NAME", "PREDICTORS", "evaluate_run", "evaluation_json", "format_report", "write_evaluation"]
 
 #: File written into the run folder.
-EVALUATION_NAME = "evaluation.json"
 #: Format version of evaluation.json, bumped when a field changes meaning.
 EVALUATION_FORMAT = 1
 #: The predictors of "leaves the field of view within K frames": the rules and the velocity predictor.

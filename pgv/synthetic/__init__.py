@@ -1,4 +1,4 @@
-"""Synthetic reef dives with ground truth (SPEC §10): pure rendering, arrays in, arrays and dataclasses out.
+"""Synthetic reef dives with ground truth (design §10): pure rendering, arrays in, arrays and dataclasses out.
 
 Read in the order a frame is made: geometry (pose -> homography, plane <-> pixel) -> trajectory (poses over the
 dive) -> noise (fractal fields) -> scene (the procedural reef and its target) -> texture (clipmap levels ->
@@ -6,7 +6,7 @@ camera view) -> water (attenuation, backscatter, caustics) -> snow (marine snow)
 -> render (the renderer and the dive simulator). Files (video, truth JSON) are written by ``reports``.
 """
 
-from perceptibility.synthetic.geometry import (
+from pgv.synthetic.geometry import (
     CameraPose,
     backproject_pixels,
     clip_plane_polygon,
@@ -18,19 +18,19 @@ from perceptibility.synthetic.geometry import (
     project_plane_points,
     rotation_matrix,
 )
-from perceptibility.synthetic.render import (
+from pgv.synthetic.render import (
     DiveRenderer,
     DiveSimulator,
     FrameTruth,
     SimulatedFrame,
     SimulationParams,
 )
-from perceptibility.synthetic.scene import ReefScene, SceneParams
-from perceptibility.synthetic.sensor import SensorParams
-from perceptibility.synthetic.snow import SnowParams
-from perceptibility.synthetic.texture import ClipmapTexture
-from perceptibility.synthetic.trajectory import Trajectory, TrajectoryParams
-from perceptibility.synthetic.water import WaterParams
+from pgv.synthetic.scene import ReefScene, SceneParams
+from pgv.synthetic.sensor import SensorParams
+from pgv.synthetic.snow import SnowParams
+from pgv.synthetic.texture import ClipmapTexture
+from pgv.synthetic.trajectory import Trajectory, TrajectoryParams
+from pgv.synthetic.water import WaterParams
 
 __all__ = [
     "CameraPose",

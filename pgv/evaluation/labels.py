@@ -1,16 +1,16 @@
 """Does it work? The metrics of ``pgv evaluate``: a run's FOAs, rules and servo against a synthetic dive's truth.
 
-Pure functions over arrays (SPEC §10); :mod:`reports.evaluate` reads the files and aggregates. The truth gives,
+Pure functions over arrays (design §10); :mod:`pgv.evaluation.report` reads the files and aggregates. The truth gives,
 for every frame ``t`` of the video, the homography ``H_t`` from reef-plane coordinates (metres) to pixels, scaled
 so that the third homogeneous coordinate of a projected plane point is its depth (positive in front of the
-camera; :mod:`perceptibility.synthetic.geometry`), and the visible outline of the target region in pixels.
+camera; :mod:`pgv.synthetic.geometry`), and the visible outline of the target region in pixels.
 Homographies and polygons are indexed by video frame; FOA rows carry their video frame index (``foas.csv``).
-Pixel conventions: :mod:`perceptibility.camera`.
+Pixel conventions: :mod:`pgv.perceptibility.camera`.
 
 Metrics
 -------
 * **Reprojection error** of a FOA row: distance (px) between the reported position and the position of the plane
-  point its track started on, carried to this frame by the truth (:func:`perceptibility.metrics.track_error`).
+  point its track started on, carried to this frame by the truth (:func:`pgv.evaluation.metrics.track_error`).
   Each track's first row is 0 by construction and is left out (NaN). A tracker that follows physical points
   has zero error whatever the camera does.
 * **Identity switch**: a row whose previous report of the same id, carried to this frame by the truth, is more
@@ -27,12 +27,12 @@ Metrics
   the exits there would inflate the exit rate of the last frames.
 * **Predictors** of that label, each a score (higher = more likely to exit) and a binary prediction:
 
-  - the classification rules (:data:`perceptibility.classify.RULES`), recomputed on each frame's FOAs by
+  - the classification rules (:data:`pgv.perceptibility.classify.RULES`), recomputed on each frame's FOAs by
     :func:`classify_rows`; the prediction is "removed", the score the signed relative margin past the rule's
     threshold ``τ`` (so frames with different numbers of FOAs compare): ``ω₋ⱼ/τ − 1`` for ``paper``,
     ``1 − ω₋ⱼ/τ`` for ``contribution`` (its exact opposite, so their AUCs sum to 1 on the same rows), and
     ``ωⱼ/τ − 1`` with ``ωⱼ`` the vertex's own perceptibility for ``individual``. Removed ⇔ score > 0
-    (up to :data:`perceptibility.classify.EQUAL_RTOL`). Only hull vertices are classified.
+    (up to :data:`pgv.perceptibility.classify.EQUAL_RTOL`). Only hull vertices are classified.
   - the velocity predictor (:func:`velocity_frames_to_exit`): from the tracked image motion, the time for the
     FOA to reach the image border moving straight on; score ``−frames_to_exit``, prediction ``frames_to_exit <= K``.
     It uses only past reports of the id, as the vehicle could.
@@ -41,12 +41,12 @@ Metrics
   ties counted one half (the Mann–Whitney statistic from average ranks); NaN when either class is absent.
   **Precision** and **recall** (:func:`precision_recall`) of a binary prediction.
 * **Target offset** (:func:`target_offsets`): area centroid of the visible target polygon minus the principal
-  point, px; NaN when the target is out of view. It is the servo's true error (SPEC §7: the servo steers the
+  point, px; NaN when the target is out of view. It is the servo's true error (design §7: the servo steers the
   image centre towards the hull centre, meant to stand for the target).
 
 References
 ----------
-Paper Section IV-A steps 4-5 and Section V (the rules); SPEC §3 (the rules and their note), §10 (evaluation).
+Paper Section IV-A steps 4-5 and Section V (the rules); design §3 (the rules and their note), §10 (evaluation).
 J. A. Hanley and B. J. McNeil, "The meaning and use of the area under a ROC curve", Radiology 143, 1982 (AUC as
 the Mann–Whitney statistic).
 """
@@ -60,9 +60,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.stats import rankdata
 
-from perceptibility.camera import Camera
-from perceptibility.classify import RULES, classify_vertices
-from perceptibility.metrics import apply_homography, points_in_polygon, track_error
+from pgv.evaluation.defaults import DEFAULT_HORIZON_FRAMES, DEFAULT_SWITCH_TOLERANCE_PX, DEFAULT_VELOCITY_WINDOW
+from pgv.evaluation.metrics import apply_homography, points_in_polygon, track_error
+from pgv.perceptibility.camera import Camera
+from pgv.perceptibility.classify import RULES, classify_vertices
 
 __all__ = [
     "DEFAULT_HORIZON_FRAMES",
@@ -85,14 +86,6 @@ __all__ = [
     "velocity_frames_to_exit",
 ]
 
-#: ``K`` of "leaves the field of view within K frames", video frames (0.5 s at 20 frames/s).
-DEFAULT_HORIZON_FRAMES = 10
-#: Jump between consecutive reports of an id that counts as an identity switch, pixels: half the FOAs' minimum
-#: spacing (``TrackingParams.min_spacing_px`` = 16 px), so a jump that lands nearer another FOA's place counts.
-DEFAULT_SWITCH_TOLERANCE_PX = 8.0
-#: Reports of an id over which the velocity predictor differentiates its positions: smooths a superpixel
-#: centroid's jitter while following a turn within a few frames.
-DEFAULT_VELOCITY_WINDOW = 3
 
 
 def _rows(frames: ArrayLike, xy: ArrayLike, ids: ArrayLike | None = None) -> tuple[NDArray, NDArray, NDArray]:
@@ -346,7 +339,7 @@ class RowClassification:
     is_vertex : (N,) ndarray, bool
         Whether the row is a hull vertex of its frame (the rows the rules classify).
     removed : dict of str to (N,) ndarray, bool
-        Per rule (:data:`perceptibility.classify.RULES`), whether it removed the row.
+        Per rule (:data:`pgv.perceptibility.classify.RULES`), whether it removed the row.
     score : dict of str to (N,) ndarray, float
         Per rule, the signed relative margin past its threshold (module docstring): removed ⇔ score > 0.
         NaN on rows that are not vertices.

@@ -1,6 +1,6 @@
 """Camera pose over the reef plane, the plane-to-image homography, and plane <-> pixel mapping.
 
-Conventions (SPEC §2, :mod:`perceptibility.camera`)
+Conventions (design §2, :mod:`pgv.perceptibility.camera`)
 --------------------------------------------------
 * **Reef plane**: the plane ``Z = 0`` of a right-handed world frame whose X axis points right and Y axis down as
   seen by the camera at rest, and whose Z axis points into the reef. **Plane coordinates** ``(X, Y)`` are in
@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from perceptibility.camera import Camera
+from pgv.perceptibility.camera import Camera
 
 __all__ = [
     "CameraPose",

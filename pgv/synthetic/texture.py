@@ -22,7 +22,7 @@ import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from perceptibility.synthetic.geometry import backproject_pixels, pixel_footprint
+from pgv.synthetic.geometry import backproject_pixels, pixel_footprint
 
 __all__ = ["ClipmapTexture"]
 

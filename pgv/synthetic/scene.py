@@ -31,8 +31,8 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from perceptibility.synthetic.noise import fractal_levels, missing_octave_amplitude, octave_variance
-from perceptibility.synthetic.texture import ClipmapTexture
+from pgv.synthetic.noise import fractal_levels, missing_octave_amplitude, octave_variance
+from pgv.synthetic.texture import ClipmapTexture
 
 __all__ = ["ALBEDO_LUT", "ReefScene", "SceneParams", "level_size_for", "target_outline"]
 

@@ -1,7 +1,7 @@
-"""Analyze one video into a run folder (SPEC §1, §8): the controller between the video, the core and the files.
+"""Analyze one video into a run folder (design §1, §8): the controller between the video, the core and the files.
 
 The run folder is claimed first (refusing an existing run unless ``force``), the manifest is written with
-status ``running``, frames stream through :class:`perceptibility.pipeline.Analyzer`, rows stream into each
+status ``running``, frames stream through :class:`pgv.perceptibility.pipeline.Analyzer`, rows stream into each
 segment's temporary tables, and only when every table is renamed into place does the manifest say
 ``complete``. Any failure or interruption removes the temporary tables and marks the manifest ``failed``
 or ``interrupted``; the exception is re-raised for the command line to report.
@@ -22,14 +22,14 @@ from typing import Any
 
 import cv2
 
-from perceptibility.camera import Camera
-from perceptibility.mask import MaskSchedule
-from perceptibility.params import AnalysisParams
-from perceptibility.pipeline import Analyzer, PreparedFrame
 from pgv import __version__
 from pgv.errors import InputError, Interrupted, PgvError
-from reports.forked import DecodingProcessLost, ForkPrefetcher, fork_available
-from reports.manifest import (
+from pgv.perceptibility.camera import Camera
+from pgv.perceptibility.mask import MaskSchedule
+from pgv.perceptibility.params import AnalysisParams
+from pgv.perceptibility.pipeline import Analyzer, PreparedFrame
+from pgv.reports.layout import OVERLAY_NAME
+from pgv.reports.manifest import (
     MANIFEST_NAME,
     STATUS_COMPLETE,
     STATUS_FAILED,
@@ -39,11 +39,12 @@ from reports.manifest import (
     read_manifest,
     write_manifest,
 )
-from reports.overlay import OverlayWriter, result_annotation
-from reports.prefetch import Prefetcher
-from reports.records import frame_rows
-from reports.tables import FOAS, OVERALL, REMOVED, SCHEMAS, SegmentTables, segment_dir_name
-from reports.video import VideoSource
+from pgv.reports.overlay import OverlayWriter, result_annotation
+from pgv.reports.records import frame_rows
+from pgv.reports.tables import FOAS, OVERALL, REMOVED, SCHEMAS, SegmentTables, segment_dir_name
+from pgv.video.forked import DecodingProcessLost, ForkPrefetcher, fork_available
+from pgv.video.prefetch import Prefetcher
+from pgv.video.source import VideoSource
 
 __all__ = ["RunResult", "analyze_video", "camera_for", "default_run_dir"]
 
@@ -75,7 +76,7 @@ def default_run_dir(video: Path) -> Path:
 
 
 def camera_for(width: int, height: int, params: AnalysisParams) -> Camera:
-    """Intrinsics from ``--focal`` (pixels) when given, otherwise from ``--hfov`` (SPEC §2)."""
+    """Intrinsics from ``--focal`` (pixels) when given, otherwise from ``--hfov`` (design §2)."""
     if params.focal_px is not None:
         return Camera(width, height, params.focal_px)
     return Camera.from_hfov(width, height, params.hfov_deg)
@@ -97,7 +98,7 @@ def _claim_run_dir(run_dir: Path, force: bool) -> None:
             for old in (*run_dir.glob("segment_*"), run_dir / "figures"):
                 if old.is_dir():
                     shutil.rmtree(old)
-            (run_dir / "overlay.mp4").unlink(missing_ok=True)
+            (run_dir / OVERLAY_NAME).unlink(missing_ok=True)
         run_dir.mkdir(parents=True, exist_ok=True)
         probe = run_dir / ".pgv-write-test"
         probe.write_bytes(b"")
@@ -206,9 +207,9 @@ def analyze_video(
     on_progress: Callable[[int, int], None] | None = None,
     prefetch: str = "auto",
 ) -> RunResult:
-    """Run the whole method on ``video`` and write ``run_dir`` (SPEC §8).
+    """Run the whole method on ``video`` and write ``run_dir`` (design §8).
 
-    If the decoding process is lost (it died, or stalled: :class:`reports.forked.DecodingProcessLost`), the run is
+    If the decoding process is lost (it died, or stalled: :class:`pgv.video.forked.DecodingProcessLost`), the run is
     redone from the start with decoding in a thread, and the manifest's warnings say so.
 
     Parameters
@@ -228,8 +229,8 @@ def analyze_video(
     prefetch : {"auto", "process", "thread", "none"}
         Where decoding and each frame's full-resolution work (:meth:`Analyzer.prepare`) run, a few frames ahead of
         the analysis: ``"process"`` a forked child, which also takes on the frames' attention while the analysis
-        lags behind it (:mod:`reports.forked`), ``"thread"`` a background thread
-        (:mod:`reports.prefetch`), ``"none"`` in turn with the analysis, on one core; ``"auto"`` the process where
+        lags behind it (:mod:`pgv.video.forked`), ``"thread"`` a background thread
+        (:mod:`pgv.video.prefetch`), ``"none"`` in turn with the analysis, on one core; ``"auto"`` the process where
         ``fork`` is available and this process runs no other thread. The overlay needs the full
         frames in this process, so it always uses the thread. The results are the same either way.
 
@@ -484,5 +485,5 @@ def _maybe_overlay(run_dir: Path, source: VideoSource, enabled: bool) -> Iterato
     if not enabled:
         yield None
         return
-    with OverlayWriter(run_dir / "overlay.mp4", source.fps / source.stride, source.width, source.height) as w:
+    with OverlayWriter(run_dir / OVERLAY_NAME, source.fps / source.stride, source.width, source.height) as w:
         yield w

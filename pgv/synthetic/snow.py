@@ -18,8 +18,8 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from perceptibility.camera import Camera
-from perceptibility.synthetic.geometry import CameraPose
+from pgv.perceptibility.camera import Camera
+from pgv.synthetic.geometry import CameraPose
 
 __all__ = ["MarineSnow", "SnowParams"]
 

@@ -1,0 +1,86 @@
+"""The job of one video in a batch: analyze it into its run folder, and return every failure as a record."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import cv2
+
+from pgv.errors import Interrupted, PgvError
+from pgv.perceptibility.params import AnalysisParams
+from pgv.reports.figures import plot_run
+from pgv.reports.manifest import STATUS_FAILED
+from pgv.run import RunResult, analyze_video
+
+__all__ = ["describe", "failed", "run_video"]
+
+
+def failed(video: str, run_dir: str, error: str, seconds: float = 0.0) -> RunResult:
+    return RunResult(video, run_dir, STATUS_FAILED, seconds=seconds, error=error)
+
+
+def describe(exc: Exception) -> str:
+    """A pgv error's own sentence; anything else with its type, since its message alone may say little."""
+    return str(exc) if isinstance(exc, PgvError) else f"{type(exc).__name__}: {exc}"
+
+
+def run_video(
+    video: str,
+    run_dir: str,
+    params: AnalysisParams,
+    overlay: bool = False,
+    plot: bool = False,
+    on_progress: Callable[[int, int], None] | None = None,
+) -> dict[str, Any]:
+    """Analyze one video into its run folder (redoing whatever is there): the job of a batch worker.
+
+    Sets OpenCV to one thread and decodes in turn with the analysis (``prefetch="none"``: no decoding thread or
+    process), since the batch runs one video per core: the workers (``--jobs``, one per CPU by default) are what
+    use the cores, and with every core busy a decoding thread or process would only add overhead. Every failure
+    (an unreadable or corrupt video, no frame, an unwritable folder, an unexpected error) is returned as a
+    ``failed`` record, never raised.
+
+    Parameters
+    ----------
+    video, run_dir : str
+        The video file and its run folder, as seen by the process that runs the job.
+    params : AnalysisParams
+        The analysis parameters.
+    overlay : bool
+        Also write ``RUN/overlay.mp4``.
+    plot : bool
+        Also draw the run's figures into ``RUN/figures/``. A failure there fails the video, but its run stays
+        complete (and is skipped by the next batch; ``pgv plot RUN`` draws the figures again).
+    on_progress : callable, optional
+        Called as ``on_progress(frames_done, frames_expected)``.
+
+    Returns
+    -------
+    dict
+        :meth:`RunResult.to_dict` of the outcome, status ``complete`` or ``failed`` (with ``error``).
+
+    Raises
+    ------
+    Interrupted, KeyboardInterrupt
+        When the process is interrupted (an analysis in progress then marks its run ``interrupted``).
+    """
+    cv2.setNumThreads(1)
+    start = time.perf_counter()
+    try:
+        result = analyze_video(
+            Path(video), Path(run_dir), params, force=True, overlay=overlay, on_progress=on_progress, prefetch="none"
+        )
+    except Interrupted:
+        raise
+    except Exception as exc:  # anything: one video never stops the batch
+        return failed(video, run_dir, describe(exc), time.perf_counter() - start).to_dict()
+    if plot:
+        try:
+            plot_run(run_dir)
+        except Exception as exc:
+            result = replace(result, status=STATUS_FAILED, error=f"figures: {describe(exc)}")
+    return result.to_dict()

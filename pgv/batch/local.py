@@ -1,0 +1,166 @@
+"""The local pool of a batch: spawned worker processes, one video each at a time, fed over their own pipes."""
+
+from __future__ import annotations
+
+import contextlib
+import multiprocessing
+import os
+import signal
+import threading
+import time
+from collections import deque
+from collections.abc import Callable, Iterator
+from multiprocessing.connection import Connection, wait
+from types import FrameType
+
+from pgv.batch.job import failed, run_video
+from pgv.batch.plan import BatchPlan, Job
+from pgv.errors import Interrupted
+from pgv.run import RunResult
+
+__all__ = ["OnFrames", "OnResult", "one_thread_per_process", "run_local"]
+
+OnResult = Callable[[int, RunResult], None]
+OnFrames = Callable[[int, int, int], None]
+#: Thread-pool sizes read by OpenMP and the BLAS libraries when they load: one per worker process.
+_THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "VECLIB_MAXIMUM_THREADS")
+#: Seconds between two frame-progress messages from a worker.
+_PROGRESS_PERIOD_S = 0.2
+#: Seconds a stopped worker gets to mark its run interrupted and exit before it is killed.
+_STOP_TIMEOUT_S = 10.0
+
+
+@contextlib.contextmanager
+def one_thread_per_process() -> Iterator[None]:
+    """Processes started within the block get one OpenMP/BLAS thread (read at import, so set in their environment)."""
+    saved = {name: os.environ.get(name) for name in _THREAD_VARIABLES}
+    os.environ.update(dict.fromkeys(_THREAD_VARIABLES, "1"))
+    try:
+        yield
+    finally:
+        for name, value in saved.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
+
+
+@contextlib.contextmanager
+def _children_ignore_sigint() -> Iterator[None]:
+    """Processes started within the block ignore SIGINT from birth: an ignored signal stays ignored across exec,
+    and Python then installs no KeyboardInterrupt handler. (Main thread only; elsewhere a no-op.)
+
+    Ctrl-C reaches every process of the terminal's group; the parent alone decides, and stops workers with SIGTERM.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _stop_worker(signum: int, frame: FrameType | None) -> None:
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)  # one interruption: let the run's manifest be written
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
+def _worker_main(conn: Connection) -> None:
+    """Body of a local worker process: analyze the jobs the parent sends until it sends ``None``, or SIGTERM."""
+    signal.signal(signal.SIGTERM, _stop_worker)
+    last = 0.0
+
+    def report(done: int, total: int) -> None:
+        nonlocal last
+        now = time.monotonic()
+        if now - last >= _PROGRESS_PERIOD_S or done == total:
+            last = now
+            conn.send(("frames", (done, total)))
+
+    with contextlib.suppress(KeyboardInterrupt, Interrupted, EOFError, BrokenPipeError):
+        while (job := conn.recv()) is not None:
+            conn.send(("done", run_video(*job, on_progress=report)))
+
+
+def _exit_text(code: int | None) -> str:
+    if code is not None and code < 0:
+        return f"killed by signal {-code}: {signal.strsignal(-code)}"
+    return f"exit code {code}"
+
+
+class _Worker:
+    """A spawned worker process, the parent's end of its pipe, and the video it is analyzing (``index``, ``job``)."""
+
+    def __init__(self, context: multiprocessing.context.SpawnContext, index: int, job: Job) -> None:
+        self.conn, child = context.Pipe()
+        self.process = context.Process(target=_worker_main, args=(child,), name="pgv-batch-worker", daemon=True)
+        with _children_ignore_sigint():
+            self.process.start()
+        child.close()  # the parent keeps no copy, so the pipe reads EOF when the worker dies
+        self.start(index, job)
+
+    def start(self, index: int, job: Job) -> None:
+        """Send video ``index`` (a worker that died meanwhile shows up as EOF in :meth:`receive`)."""
+        self.index, self.job = index, job
+        with contextlib.suppress(BrokenPipeError):
+            self.conn.send(job)
+
+    def receive(self, finish: OnResult, on_frames: OnFrames | None) -> bool:
+        """Handle the messages that arrived; True when the video is done, or the worker died (its video failed)."""
+        try:
+            while self.conn.poll():
+                kind, payload = self.conn.recv()
+                if kind == "done":
+                    finish(self.index, RunResult(**payload))
+                    return True
+                if on_frames is not None:
+                    on_frames(self.index, *payload)
+            return False
+        except (EOFError, OSError):
+            self.process.join()
+            finish(self.index, failed(*self.job[:2], f"the worker process died ({_exit_text(self.process.exitcode)})"))
+            return True
+
+    def close(self) -> None:
+        """Ask the worker to exit and wait for it (killing it after a grace period)."""
+        with contextlib.suppress(OSError):
+            self.conn.send(None)
+        self.process.join(_STOP_TIMEOUT_S)
+        if self.process.is_alive():
+            self.process.kill()
+            self.process.join()
+        self.conn.close()
+
+
+def run_local(plan: BatchPlan, jobs: int, finish: OnResult, on_frames: OnFrames | None) -> bool:
+    """Run the plan's jobs on up to ``jobs`` spawned worker processes; True when interrupted."""
+    queue = deque(plan.todo)
+    context = multiprocessing.get_context("spawn")
+    workers: dict[Connection, _Worker] = {}
+    try:
+        with one_thread_per_process():
+            while queue or workers:
+                while queue and len(workers) < jobs:
+                    index = queue.popleft()
+                    worker = _Worker(context, index, plan.job(index))
+                    workers[worker.conn] = worker
+                for conn in wait(list(workers)):
+                    worker = workers[conn]
+                    if not worker.receive(finish, on_frames):
+                        continue
+                    if queue and worker.process.is_alive():
+                        index = queue.popleft()
+                        worker.start(index, plan.job(index))
+                    else:
+                        del workers[conn]
+                        worker.close()
+    except KeyboardInterrupt:
+        return True
+    finally:
+        for worker in workers.values():
+            worker.process.terminate()  # SIGTERM: a running analysis marks its run interrupted
+        for worker in workers.values():
+            worker.close()
+    return False

@@ -1,0 +1,148 @@
+"""A batch over a dive archive: run the plan on the local pool or on Dask, collect every outcome, write the summary.
+
+The layout of the output folder, resuming, isolation and interruption are described in :mod:`pgv.batch`.
+"""
+
+from __future__ import annotations
+
+import csv
+import time
+from collections import Counter
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from pgv.atomic import atomic_write
+from pgv.batch import STATUS_SKIPPED
+from pgv.batch.local import OnFrames, OnResult, run_local
+from pgv.batch.plan import BatchPlan
+from pgv.errors import InputError
+from pgv.reports.manifest import STATUS_COMPLETE, STATUS_FAILED, STATUS_INTERRUPTED
+from pgv.reports.tables import BATCH_SUMMARY, format_value
+from pgv.run import RunResult
+
+__all__ = ["BatchResult", "run_batch", "write_summary"]
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """The outcome of a batch: one :class:`RunResult` per video of the plan, in the plan's order."""
+
+    plan: BatchPlan
+    results: tuple[RunResult, ...]
+    seconds: float
+    interrupted: bool
+
+    @property
+    def counts(self) -> dict[str, int]:
+        """Number of videos per status: complete, skipped, failed, interrupted."""
+        tally = Counter(r.status for r in self.results)
+        return {s: tally[s] for s in (STATUS_COMPLETE, STATUS_SKIPPED, STATUS_FAILED, STATUS_INTERRUPTED)}
+
+    def rows(self) -> list[dict[str, Any]]:
+        """One row per video with the columns of :data:`pgv.reports.tables.BATCH_SUMMARY`."""
+        return [
+            {
+                "video": video.name,
+                "status": r.status,
+                "frames": r.frames,
+                "seconds": r.seconds,
+                "error": r.error,
+                "run_dir": video.run_dir.relative_to(self.plan.out).as_posix(),
+            }
+            for video, r in zip(self.plan.videos, self.results, strict=True)
+        ]
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dict for ``--json``: the summary rows with each video's path and warnings, and the counts."""
+        videos = [
+            {**row, "seconds": round(row["seconds"], 3), "path": r.video, "warnings": r.warnings}
+            for row, r in zip(self.rows(), self.results, strict=True)
+        ]
+        return {"out": str(self.plan.out), "seconds": round(self.seconds, 3), "interrupted": self.interrupted,
+                "counts": self.counts, "videos": videos}
+
+
+def write_summary(result: BatchResult) -> Path:
+    """Write ``DIR/batch_summary.csv`` atomically (RFC-4180, schema :data:`pgv.reports.tables.BATCH_SUMMARY`)."""
+    path = result.plan.out / BATCH_SUMMARY.file_name
+    try:
+        with atomic_write(path, "w", encoding="utf-8", newline="") as fh:
+            writer = csv.writer(fh, lineterminator="\r\n")
+            writer.writerow(BATCH_SUMMARY.header)
+            for row in result.rows():
+                writer.writerow([format_value(row[c.name], c.fmt) for c in BATCH_SUMMARY.columns])
+    except OSError as exc:
+        raise InputError(f"cannot write {path}: {exc.strerror or exc}") from None
+    return path
+
+
+def run_batch(
+    plan: BatchPlan,
+    *,
+    jobs: int = 1,
+    scheduler: str | None = None,
+    on_result: OnResult | None = None,
+    on_frames: OnFrames | None = None,
+) -> BatchResult:
+    """Analyze the plan's videos that are not skipped, ``jobs`` at a time, and collect every outcome.
+
+    Parameters
+    ----------
+    plan : BatchPlan
+        From :func:`plan_batch`.
+    jobs : int
+        Local worker processes, or the workers of a local Dask cluster; ignored with a scheduler address.
+    scheduler : str, optional
+        ``None`` for local worker processes, ``"local"`` for a local Dask cluster, or the address of a Dask
+        scheduler (``tcp://HOST:PORT``) whose workers see the archive and the output folder at the same paths.
+    on_result : callable, optional
+        Called as ``on_result(index, result)`` when video ``index`` of the plan is done.
+    on_frames : callable, optional
+        Called as ``on_frames(index, frames_done, frames_expected)`` while a local worker analyzes video ``index``.
+
+    Returns
+    -------
+    BatchResult
+        ``interrupted`` is True after SIGINT (or SIGTERM turned into :class:`KeyboardInterrupt`); the videos
+        not finished then are recorded ``interrupted``.
+
+    Raises
+    ------
+    ValueError
+        If ``jobs`` is less than 1.
+    InputError
+        If the output folder cannot be created, or the Dask scheduler cannot be reached.
+    UsageError
+        If a scheduler is given but Dask is not installed.
+    """
+    if jobs < 1:
+        raise ValueError(f"jobs must be at least 1, got {jobs}")
+    try:
+        plan.out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"cannot create output folder {plan.out}: {exc.strerror or exc}") from None
+    results: dict[int, RunResult] = dict(plan.skipped)
+
+    def finish(index: int, result: RunResult) -> None:
+        results[index] = result
+        if on_result is not None:
+            on_result(index, result)
+
+    start = time.perf_counter()
+    if scheduler is None:
+        interrupted = run_local(plan, jobs, finish, on_frames)
+    else:
+        from pgv.batch.dask import run_dask  # imports Dask
+
+        interrupted = run_dask(plan, scheduler, jobs, finish)
+    unfinished = "not finished when the batch was interrupted"
+    return BatchResult(
+        plan,
+        tuple(
+            results.get(i) or RunResult(str(v.path), str(v.run_dir), STATUS_INTERRUPTED, error=unfinished)
+            for i, v in enumerate(plan.videos)
+        ),
+        time.perf_counter() - start,
+        interrupted,
+    )
