@@ -341,6 +341,9 @@ def _analyze(
         record.warnings.extend(notes)
         record.warnings.extend(source.warnings())
         record.warnings.extend(analyzer.warnings())
+        if ovl is not None:  # the overlay's encoder: H.264, or the mp4v fallback and why
+            record.manifest["outputs"]["overlay_codec"] = ovl.codec
+            record.warnings.extend(ovl.warnings)
         record.warnings.extend(
             f"segment {seg.index} has no analyzed frame" for seg in schedule.segments if seg.index not in record.times
         )
