@@ -7,15 +7,28 @@ Imports nothing, so that the command line can name these files in its help witho
     RUN/figures/                 FIGURES_DIR, in FIGURE_FORMATS
     RUN/overlay.mp4              OVERLAY_NAME
     RUN/evaluation.json          EVALUATION_NAME
+    RUN/report.html              REPORT_NAME (and BATCH/index.html, INDEX_NAME)
+    RUN/tracks.viame.csv         VIAME_NAME, written by pgv export
+    RUN/tracks.mot.txt           MOT_NAME, and its sidecar MOT_SIDECAR_NAME
+    RUN/parquet/*.parquet        PARQUET_DIR
 """
 
-__all__ = ["EVALUATION_NAME", "FIGURES_DIR", "FIGURE_FORMATS", "MANIFEST_NAME", "OVERLAY_NAME", "segment_dir_name"]
+__all__ = [
+    "EVALUATION_NAME", "FIGURES_DIR", "FIGURE_FORMATS", "INDEX_NAME", "MANIFEST_NAME", "MOT_NAME", "MOT_SIDECAR_NAME",
+    "OVERLAY_NAME", "PARQUET_DIR", "REPORT_NAME", "VIAME_NAME", "segment_dir_name",
+]
 
 MANIFEST_NAME = "run.json"
 FIGURES_DIR = "figures"
 FIGURE_FORMATS = ("png", "svg")
 OVERLAY_NAME = "overlay.mp4"
 EVALUATION_NAME = "evaluation.json"
+REPORT_NAME = "report.html"
+INDEX_NAME = "index.html"
+VIAME_NAME = "tracks.viame.csv"
+MOT_NAME = "tracks.mot.txt"
+MOT_SIDECAR_NAME = "tracks.mot.extra.csv"
+PARQUET_DIR = "parquet"
 
 
 def segment_dir_name(segment: int) -> str:
