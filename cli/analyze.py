@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
@@ -33,6 +33,7 @@ def _run_dirs(videos: list[Path], out: Path | None) -> list[Path]:
     return [root / s for s in stems]
 
 
+@o.analysis_options
 def analyze(
     videos: Annotated[list[Path], typer.Argument(help="Video file(s) to analyze.", show_default=False)],
     out: Annotated[
@@ -40,35 +41,16 @@ def analyze(
         typer.Option("--out", "-o", help="Run folder; with several videos, the folder that gets one run folder "
                      "per video. [default: pgv-runs/<video stem>/]"),
     ] = None,
-    config: o.Config = None,
-    foas: o.Foas = None,
-    rule: o.Rule = None,
-    task: o.Task = None,
-    depth: o.Depth = None,
-    hfov: o.Hfov = None,
-    focal: o.Focal = None,
-    segments: o.Segments = None,
-    scales: o.Scales = None,
-    growth: o.Growth = None,
-    stride: o.Stride = None,
-    start: o.Start = None,
-    end: o.End = None,
-    kp: o.Kp = None,
-    kd: o.Kd = None,
-    overlay: o.Overlay = None,
     force: o.Force = False,
     as_json: o.Json = False,
     quiet: o.Quiet = False,
+    analysis: dict[str, Any] | None = None,
 ) -> int:
     """Analyze dive videos: attention, FOA tracking, hull classification, servo; one run folder per video."""
     from pgv.run import RunResult, analyze_video
 
-    given = {
-        "foas": foas, "rule": rule, "task": task, "depth": depth, "hfov": hfov, "focal": focal,
-        "segments": segments, "scales": scales, "growth": growth, "stride": stride, "start": start, "end": end,
-        "kp": kp, "kd": kd, "overlay": overlay,
-    }
-    options = resolve(given, load_config(config, "analyze"), set(o.ANALYSIS_OPTIONS | {'overlay'}), str(config))
+    config = analysis.pop("config")
+    options = resolve(analysis, load_config(config, "analyze"), set(o.ANALYSIS_OPTIONS | {"overlay"}), str(config))
     params = o.build_params(options)
     run_dirs = _run_dirs(videos, out)
     results: list[RunResult] = []

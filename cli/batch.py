@@ -99,6 +99,7 @@ def _report(result: BatchResult, summary: Path) -> str:
     return "\n".join(lines)
 
 
+@o.analysis_options
 def batch(
     out: Annotated[
         Path,
@@ -127,38 +128,24 @@ def batch(
     scheduler: Annotated[
         str | None,
         typer.Option("--scheduler", metavar="tcp://HOST:PORT|local", help="Send the videos to a Dask scheduler "
-                     "(pgv[distributed]; its workers must see the archive and --out at the same paths), or 'local' "
+                     "(pgv-reef[distributed]; its workers must see the archive and --out at the same paths), or 'local' "
                      "to start a Dask cluster here."),
     ] = None,
     plot: Annotated[
         bool | None, typer.Option("--plot/--no-plot", help="Draw the figures of each analyzed run (as pgv plot).")
     ] = None,
-    config: o.Config = None,
-    foas: o.Foas = None,
-    rule: o.Rule = None,
-    task: o.Task = None,
-    depth: o.Depth = None,
-    hfov: o.Hfov = None,
-    focal: o.Focal = None,
-    segments: o.Segments = None,
-    scales: o.Scales = None,
-    growth: o.Growth = None,
-    stride: o.Stride = None,
-    start: o.Start = None,
-    end: o.End = None,
-    kp: o.Kp = None,
-    kd: o.Kd = None,
-    overlay: o.Overlay = None,
     force: Annotated[bool, typer.Option("--force", help="Redo every video, complete runs too.")] = False,
     as_json: o.Json = False,
     quiet: o.Quiet = False,
+    analysis: dict[str, Any] | None = None,
 ) -> int:
     """Analyze a dive archive in parallel: a run folder per video, complete runs skipped, failures kept apart."""
     from pgv.batch.plan import plan_batch
     from pgv.batch.run import run_batch, write_summary
 
-    known = o.ANALYSIS_OPTIONS | BATCH_OPTIONS | {'overlay'}
-    given = {name: value for name, value in locals().items() if name in known}  # parameters named as in a config
+    known = o.ANALYSIS_OPTIONS | BATCH_OPTIONS | {"overlay"}
+    config = analysis.pop("config")
+    given = {**analysis, "jobs": jobs, "pattern": pattern, "scheduler": scheduler, "plot": plot}
     if not archives and list_file is None:
         raise UsageError("give at least one ARCHIVE folder, or a list of videos with --list FILE")
     options = resolve(given, load_config(config, "batch"), set(known), str(config))

@@ -6,6 +6,9 @@ Every analysis option defaults to ``None`` ("not given") so that a config file c
 
 from __future__ import annotations
 
+import functools
+import inspect
+from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -14,7 +17,7 @@ import typer
 from pgv.errors import UsageError
 from pgv.perceptibility.params import ANALYSIS_OPTIONS, AnalysisParams
 
-__all__ = ["ANALYSIS_OPTIONS", "build_params"]
+__all__ = ["ANALYSIS_OPTIONS", "analysis_options", "build_params"]
 
 _D = AnalysisParams()
 
@@ -52,6 +55,36 @@ Overlay = Annotated[bool | None, typer.Option("--overlay/--no-overlay", help="Al
 Force = Annotated[bool, typer.Option("--force", help="Redo run folders that already hold a run.")]
 Json = Annotated[bool, typer.Option("--json", help="Print a JSON summary on stdout.")]
 Quiet = Annotated[bool, typer.Option("--quiet", "-q", help="No progress or summary on stderr.")]
+
+#: The options shared by ``pgv analyze`` and ``pgv batch``, in their help's order: the config file, then every option
+#: that shapes the analysis (their values default to None, "not given", so that the config file can fill them in).
+_SHARED: tuple[tuple[str, Any], ...] = (
+    ("config", Config), ("foas", Foas), ("rule", Rule), ("task", Task), ("depth", Depth), ("hfov", Hfov),
+    ("focal", Focal), ("segments", Segments), ("scales", Scales), ("growth", Growth), ("stride", Stride),
+    ("start", Start), ("end", End), ("kp", Kp), ("kd", Kd), ("overlay", Overlay),
+)
+
+
+def analysis_options(command: Callable[..., Any]) -> Callable[..., Any]:
+    """Give a command the shared analysis options, declared once here.
+
+    The decorated command declares a parameter ``analysis`` instead of these options; typer sees the command with
+    them (the signature gains one keyword parameter per option, after the command's own), and the command receives
+    their values as one dict ``analysis`` (option name -> value, ``None`` when not given, ``"config"`` the file).
+    """
+    signature = inspect.signature(command, eval_str=True)  # the command's own annotations, evaluated
+    own = [p for name, p in signature.parameters.items() if name != "analysis"]
+    shared = [inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=None, annotation=annotation)
+              for name, annotation in _SHARED]
+
+    @functools.wraps(command)
+    def with_options(**kwargs: Any) -> Any:
+        analysis = {name: kwargs.pop(name) for name, _ in _SHARED}
+        return command(analysis=analysis, **kwargs)
+
+    with_options.__signature__ = signature.replace(parameters=[*own, *shared])  # type: ignore[attr-defined]
+    with_options.__annotations__ = {p.name: p.annotation for p in [*own, *shared]}
+    return with_options
 
 
 
