@@ -128,8 +128,8 @@ def batch(
     scheduler: Annotated[
         str | None,
         typer.Option("--scheduler", metavar="tcp://HOST:PORT|local", help="Send the videos to a Dask scheduler "
-                     "(pgv-reef[distributed]; its workers must see the archive and --out at the same paths), or 'local' "
-                     "to start a Dask cluster here."),
+                     "(pgv-reef[distributed]; its workers must see the archive and --out at the same paths), or "
+                     "'local' to start a Dask cluster here."),
     ] = None,
     plot: Annotated[
         bool | None, typer.Option("--plot/--no-plot", help="Draw the figures of each analyzed run (as pgv plot).")
