@@ -4,7 +4,7 @@ Parses and validates the options into :class:`pgv.synthetic.SimulationParams`, t
 :func:`pgv.synthetic.truth.record_dive`, which writes ``DIVE.mp4`` and ``DIVE.truth.json``. With ``--closed-loop`` the
 frames come from :func:`pgv.synthetic.closed_loop.fly_closed_loop`: pgv's pipeline steers the yaw while
 the dive is rendered, and the truth holds the flown poses. Either way the command reports how well the target centre
-stayed at the image centre (:func:`pgv.synthetic.closed_loop.centring_summary`); a closed loop is
+stayed at the image centre (:func:`pgv.evaluation.centring.centring_summary`); a closed loop is
 compared with the same vehicle flying open loop (servo off, same seed, initial heading and yaw drift).
 """
 
@@ -22,17 +22,11 @@ import typer
 
 from pgv.cli import options as o
 from pgv.errors import UsageError
+from pgv.evaluation.centring import CENTRED_FRACTION, CentringSummary, centring_summary
 from pgv.perceptibility.camera import DEFAULT_HFOV_DEG
 from pgv.perceptibility.params import AnalysisParams
 from pgv.synthetic import DiveSimulator, SimulationParams, TrajectoryParams, WaterParams
-from pgv.synthetic.closed_loop import (
-    CENTRED_FRACTION,
-    CentringSummary,
-    VehicleParams,
-    centring_summary,
-    fly_closed_loop,
-    open_loop_truths,
-)
+from pgv.synthetic.closed_loop import VehicleParams, fly_closed_loop, open_loop_truths
 from pgv.synthetic.truth import record_dive, truth_path_for
 
 _SIZE = re.compile(r"^\s*(\d+)\s*[xX]\s*(\d+)\s*$")

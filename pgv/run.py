@@ -40,8 +40,7 @@ from pgv.reports.manifest import (
     write_manifest,
 )
 from pgv.reports.overlay import OverlayWriter, result_annotation
-from pgv.reports.records import frame_rows
-from pgv.reports.tables import FOAS, OVERALL, REMOVED, SCHEMAS, SegmentTables, segment_dir_name
+from pgv.reports.tables import FOAS, REMOVED, SCHEMAS, SegmentTables, segment_dir_name
 from pgv.video.forked import DecodingProcessLost, ForkPrefetcher, fork_available
 from pgv.video.prefetch import Prefetcher
 from pgv.video.source import VideoSource
@@ -306,15 +305,12 @@ def _analyze(
                         frame, prepared.position, time_s, source_frame=frame_index, prepared=prepared
                     )
                     t0 = time.perf_counter()
-                    foa_rows, overall_row, removed_rows = frame_rows(result)
-                    seg = tables[result.segment]
-                    seg.write(FOAS, foa_rows)
-                    seg.write(OVERALL, [overall_row])
-                    seg.write(REMOVED, removed_rows)
+                    written = tables[result.segment].write_frame(result)
                     if ovl is not None:
                         ovl.write(frame, **result_annotation(result, (camera.cx, camera.cy), unit=unit))
                     write_s += time.perf_counter() - t0
-                    record.add(result.segment, time_s, result.classified, len(foa_rows), len(removed_rows))
+                    record.add(result.segment, time_s, result.classified, written[FOAS.file_name],
+                               written[REMOVED.file_name])
                     if on_progress is not None:
                         on_progress(record.counts["frames_analyzed"], expected)
                 if record.counts["frames_analyzed"] == 0:

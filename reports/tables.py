@@ -1,5 +1,9 @@
 """The per-segment CSV tables of a run folder: the one place that owns their schemas (design §8).
 
+Each column is declared once, here: its name, unit, meaning, number format and where its value comes from in a
+:class:`pgv.perceptibility.pipeline.FrameResult`. The header, every row and the README's column tables are made from
+these declarations (``tests/test_readme.py`` checks the README against them).
+
 Each table is RFC-4180 CSV (comma separated, CRLF line ends, one header row, no preamble). Frames are 0-based;
 ``time_s`` comes from the stream's timestamps. Coordinates are pixels, origin top-left, x right, y down.
 Booleans are written ``0``/``1``; a value that does not exist (a threshold on a frame that could not be
@@ -16,10 +20,13 @@ import contextlib
 import csv
 import math
 import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO
+from typing import IO, TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from pgv.perceptibility.pipeline import FrameResult
 
 from pgv.reports.layout import segment_dir_name
 
@@ -39,35 +46,81 @@ __all__ = [
 
 @dataclass(frozen=True)
 class Column:
-    """One CSV column: its name, unit, meaning and number format (``"d"`` int, ``"b"`` 0/1, or a float spec)."""
+    """One CSV column: its name, unit, meaning, number format and value.
+
+    Attributes
+    ----------
+    name, unit, description : str
+    fmt : str
+        ``"d"`` integer, ``"b"`` 0/1, ``"s"`` text, or a float format spec.
+    value : callable, optional
+        ``value(result)`` for a :class:`~pgv.perceptibility.pipeline.FrameResult`: the column's value at that frame
+        (a scalar), or for a per-FOA table either a scalar (the same on every row) or an ``(n,)`` array over the FOAs.
+        ``None`` for tables not made from frame results (the batch summary).
+    """
 
     name: str
     unit: str
     description: str
     fmt: str = ".6f"
+    value: Callable[[FrameResult], Any] | None = None
 
 
 @dataclass(frozen=True)
 class Schema:
-    """A table's file name and ordered columns."""
+    """A table's file name and ordered columns, and which rows a frame gives it.
+
+    ``rows`` is ``"frame"`` (one row per frame), ``"foas"`` (one per FOA) or ``"removed"`` (one per removed FOA).
+    """
 
     file_name: str
     description: str
     columns: tuple[Column, ...]
+    rows: str = "frame"
 
     @property
     def header(self) -> list[str]:
         """Column names in file order."""
         return [c.name for c in self.columns]
 
+    def frame_rows(self, result: FrameResult) -> list[list[str]]:
+        """The formatted cells of the rows that frame ``result`` gives this table."""
+        values = [c.value(result) for c in self.columns]  # type: ignore[misc]
+        if self.rows == "frame":
+            return [[format_value(v, c.fmt) for v, c in zip(values, self.columns, strict=True)]]
+        chosen = range(result.n_foas) if self.rows == "foas" else result.removed.nonzero()[0]
+        per_foa = [hasattr(v, "__len__") and not isinstance(v, str) for v in values]
+        return [
+            [format_value(v[i] if each else v, c.fmt) for v, each, c in zip(values, per_foa, self.columns, strict=True)]
+            for i in chosen
+        ]
 
-_FRAME = Column("frame", "-", "frame index in the video, 0-based", "d")
-_TIME = Column("time_s", "s", "presentation time of the frame from the stream's timestamps", ".6f")
-_ID = Column("foa_id", "-", "FOA identity, stable while the FOA is matched; never reused within a run", "d")
-_X = Column("x_px", "px", "FOA x in full-image pixels (origin top-left, x right)", ".3f")
-_Y = Column("y_px", "px", "FOA y in full-image pixels (origin top-left, y down)", ".3f")
+
+def _field(name: str) -> Callable[[FrameResult], Any]:
+    return lambda r: getattr(r, name)
+
+
+def _x(r: FrameResult) -> Any:
+    return r.xy[:, 0]
+
+
+def _y(r: FrameResult) -> Any:
+    return r.xy[:, 1]
+
+
+def _mask(k: int) -> Callable[[FrameResult], Any]:
+    return lambda r: r.mask_box[k]
+
+
+_FRAME = Column("frame", "-", "frame index in the video, 0-based", "d", _field("frame"))
+_TIME = Column("time_s", "s", "presentation time of the frame from the stream's timestamps", ".6f", _field("time_s"))
+_ID = Column("foa_id", "-", "FOA identity, stable while the FOA is matched; never reused within a run", "d",
+             _field("ids"))
+_X = Column("x_px", "px", "FOA x in full-image pixels (origin top-left, x right)", ".3f", _x)
+_Y = Column("y_px", "px", "FOA y in full-image pixels (origin top-left, y down)", ".3f", _y)
 _THRESH = Column(
-    "threshold", "px^m", "Section IV-A step 3 threshold: mean of the vertices' perceptibility_without", ".9g"
+    "threshold", "px^m", "Section IV-A step 3 threshold: mean of the vertices' perceptibility_without", ".9g",
+    _field("threshold"),
 )
 
 FOAS = Schema(
@@ -79,13 +132,18 @@ FOAS = Schema(
         _ID,
         _X,
         _Y,
-        Column("saliency", "-", "mean saliency of the FOA's superpixel, in [0, 1]", ".6f"),
-        Column("perceptibility", "px^m", "individual motion perceptibility of the FOA (its own 2 x m block)", ".9g"),
-        Column("is_vertex", "bool", "1 if the FOA is a vertex of the convex hull of the FOAs", "b"),
-        Column("removed", "bool", "1 if the classification removed this FOA at this frame", "b"),
-        Column("is_new", "bool", "1 if the FOA was created (initialized or replaced) at this frame", "b"),
-        Column("perceptibility_without", "px^m", "overall perceptibility without this FOA (vertices only)", ".9g"),
+        Column("saliency", "-", "mean saliency of the FOA's superpixel, in [0, 1]", ".6f", _field("saliency")),
+        Column("perceptibility", "px^m", "individual motion perceptibility of the FOA (its own 2 x m block)", ".9g",
+               _field("perceptibility")),
+        Column("is_vertex", "bool", "1 if the FOA is a vertex of the convex hull of the FOAs", "b",
+               _field("is_vertex")),
+        Column("removed", "bool", "1 if the classification removed this FOA at this frame", "b", _field("removed")),
+        Column("is_new", "bool", "1 if the FOA was created (initialized or replaced) at this frame", "b",
+               _field("is_new")),
+        Column("perceptibility_without", "px^m", "overall perceptibility without this FOA (vertices only)", ".9g",
+               _field("perceptibility_without")),
     ),
+    rows="foas",
 )
 
 OVERALL = Schema(
@@ -94,31 +152,45 @@ OVERALL = Schema(
     (
         _FRAME,
         _TIME,
-        Column("segment", "-", "segment number, 1-based", "d"),
-        Column("mask_scale", "-", "side of the square attention mask as a fraction of the image side", ".6f"),
-        Column("n_foas", "-", "number of FOAs classified at this frame", "d"),
-        Column("n_vertices", "-", "number of convex-hull vertices", "d"),
-        Column("perceptibility", "px^m", "overall motion perceptibility of all FOAs (all rows stacked)", ".9g"),
+        Column("segment", "-", "segment number, 1-based", "d", _field("segment")),
+        Column("mask_scale", "-", "side of the square attention mask as a fraction of the image side", ".6f",
+               _field("mask_scale")),
+        Column("n_foas", "-", "number of FOAs classified at this frame", "d", _field("n_foas")),
+        Column("n_vertices", "-", "number of convex-hull vertices", "d", lambda r: r.is_vertex.sum()),
+        Column("perceptibility", "px^m", "overall motion perceptibility of all FOAs (all rows stacked)", ".9g",
+               _field("overall")),
         _THRESH,
-        Column("n_removed", "-", "number of vertices removed by the classification rule", "d"),
-        Column("hull_cx_px", "px", "x of the convex-hull centroid (mean of the FOAs when degenerate)", ".3f"),
-        Column("hull_cy_px", "px", "y of the convex-hull centroid (mean of the FOAs when degenerate)", ".3f"),
-        Column("error_x_px", "px", "servo error hull_cx - cx (positive: hull centre right of the image centre)", ".3f"),
-        Column("error_y_px", "px", "servo error hull_cy - cy (positive: hull centre below the image centre)", ".3f"),
-        Column("yaw_rate_cmd", "rad/s", "PD yaw-rate command; positive turns the camera right (towards +x)", ".6f"),
-        Column("status", "-", "ok, or why the frame could not be classified", "s"),
-        Column("error_x_deg", "deg", "servo error as an angle, atan(error_x_px / fx)", ".4f"),
-        Column("error_y_deg", "deg", "servo error as an angle, atan(error_y_px / fy)", ".4f"),
-        Column("pitch_rate_cmd", "rad/s", "PD pitch-rate command; positive turns the camera down (towards +y)", ".6f"),
-        Column("n_lost", "-", "FOAs lost by the tracker at this frame (no candidate within the gate)", "d"),
-        Column("n_new", "-", "FOAs created at this frame (initialization or replacement)", "d"),
-        Column("n_candidates", "-", "superpixel candidates found in the mask", "d"),
-        Column("mask_x0_px", "px", "left edge of the attention mask", ".1f"),
-        Column("mask_y0_px", "px", "top edge of the attention mask", ".1f"),
-        Column("mask_x1_px", "px", "right edge of the attention mask (exclusive)", ".1f"),
-        Column("mask_y1_px", "px", "bottom edge of the attention mask (exclusive)", ".1f"),
-        Column("most_relevant_x_px", "px", "x of the most relevant point (top-saliency candidate)", ".3f"),
-        Column("most_relevant_y_px", "px", "y of the most relevant point (top-saliency candidate)", ".3f"),
+        Column("n_removed", "-", "number of vertices removed by the classification rule", "d",
+               lambda r: r.removed.sum()),
+        Column("hull_cx_px", "px", "x of the convex-hull centroid (mean of the FOAs when degenerate)", ".3f",
+               lambda r: r.hull_centre[0]),
+        Column("hull_cy_px", "px", "y of the convex-hull centroid (mean of the FOAs when degenerate)", ".3f",
+               lambda r: r.hull_centre[1]),
+        Column("error_x_px", "px", "servo error hull_cx - cx (positive: hull centre right of the image centre)", ".3f",
+               lambda r: r.error_px[0]),
+        Column("error_y_px", "px", "servo error hull_cy - cy (positive: hull centre below the image centre)", ".3f",
+               lambda r: r.error_px[1]),
+        Column("yaw_rate_cmd", "rad/s", "PD yaw-rate command; positive turns the camera right (towards +x)", ".6f",
+               _field("yaw_rate")),
+        Column("status", "-", "ok, or why the frame could not be classified", "s", _field("status")),
+        Column("error_x_deg", "deg", "servo error as an angle, atan(error_x_px / fx)", ".4f",
+               lambda r: r.error_deg[0]),
+        Column("error_y_deg", "deg", "servo error as an angle, atan(error_y_px / fy)", ".4f",
+               lambda r: r.error_deg[1]),
+        Column("pitch_rate_cmd", "rad/s", "PD pitch-rate command; positive turns the camera down (towards +y)", ".6f",
+               _field("pitch_rate")),
+        Column("n_lost", "-", "FOAs lost by the tracker at this frame (no candidate within the gate)", "d",
+               _field("n_lost")),
+        Column("n_new", "-", "FOAs created at this frame (initialization or replacement)", "d", _field("n_new")),
+        Column("n_candidates", "-", "superpixel candidates found in the mask", "d", _field("n_candidates")),
+        Column("mask_x0_px", "px", "left edge of the attention mask", ".1f", _mask(0)),
+        Column("mask_y0_px", "px", "top edge of the attention mask", ".1f", _mask(1)),
+        Column("mask_x1_px", "px", "right edge of the attention mask (exclusive)", ".1f", _mask(2)),
+        Column("mask_y1_px", "px", "bottom edge of the attention mask (exclusive)", ".1f", _mask(3)),
+        Column("most_relevant_x_px", "px", "x of the most relevant point (top-saliency candidate)", ".3f",
+               lambda r: r.most_relevant[0]),
+        Column("most_relevant_y_px", "px", "y of the most relevant point (top-saliency candidate)", ".3f",
+               lambda r: r.most_relevant[1]),
     ),
 )
 
@@ -131,10 +203,13 @@ REMOVED = Schema(
         _ID,
         _X,
         _Y,
-        Column("perceptibility", "px^m", "individual perceptibility of the removed vertex", ".9g"),
-        Column("perceptibility_without", "px^m", "overall perceptibility of the FOAs without this vertex", ".9g"),
+        Column("perceptibility", "px^m", "individual perceptibility of the removed vertex", ".9g",
+               _field("perceptibility")),
+        Column("perceptibility_without", "px^m", "overall perceptibility of the FOAs without this vertex", ".9g",
+               _field("perceptibility_without")),
         _THRESH,
     ),
+    rows="removed",
 )
 
 SCHEMAS: tuple[Schema, ...] = (FOAS, OVERALL, REMOVED)
@@ -184,11 +259,21 @@ class SegmentTables:
 
     def write(self, schema: Schema, rows: Sequence[Mapping[str, object]]) -> None:
         """Append rows (mappings from column name to value) to ``schema``'s table."""
-        writer = self._writers[schema.file_name]
         cols = schema.columns
-        for row in rows:
-            writer.writerow([format_value(row[c.name], c.fmt) for c in cols])  # type: ignore[attr-defined]
-        self.rows[schema.file_name] += len(rows)
+        self._append(schema, [[format_value(row[c.name], c.fmt) for c in cols] for row in rows])
+
+    def write_frame(self, result: FrameResult) -> dict[str, int]:
+        """Append the rows of one analyzed frame to the three tables; returns the rows written per file name."""
+        written = {}
+        for schema in SCHEMAS:
+            rows = schema.frame_rows(result)
+            self._append(schema, rows)
+            written[schema.file_name] = len(rows)
+        return written
+
+    def _append(self, schema: Schema, cells: list[list[str]]) -> None:
+        self._writers[schema.file_name].writerows(cells)  # type: ignore[attr-defined]
+        self.rows[schema.file_name] += len(cells)
 
     def commit(self) -> None:
         """Flush, fsync and rename every table onto its final name."""

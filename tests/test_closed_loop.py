@@ -10,6 +10,7 @@ import pytest
 from typer.testing import CliRunner
 
 from pgv.cli.app import app
+from pgv.evaluation.centring import centring_summary
 from pgv.evaluation.labels import target_offsets
 from pgv.perceptibility.params import AnalysisParams, ServoParams
 from pgv.perceptibility.servo import YawServo, servo_error
@@ -17,7 +18,6 @@ from pgv.synthetic import DiveSimulator, SimulationParams, TrajectoryParams
 from pgv.synthetic.closed_loop import (
     VehicleParams,
     YawVehicle,
-    centring_summary,
     fly_closed_loop,
     open_loop_truths,
     open_loop_yaw,
