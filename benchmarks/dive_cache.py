@@ -13,7 +13,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from pgv import __version__
+from pgv._version import __version__
 from pgv.synthetic.truth import truth_path_for
 
 __all__ = ["DEFAULT_CACHE", "cached_dive"]

@@ -22,7 +22,7 @@ from typing import Any
 
 import cv2
 
-from pgv import __version__
+from pgv._version import __version__
 from pgv.errors import InputError, Interrupted, PgvError
 from pgv.perceptibility.camera import Camera
 from pgv.perceptibility.mask import MaskSchedule

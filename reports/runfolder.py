@@ -56,6 +56,28 @@ class RunData:
         camera = self.manifest["camera"]
         return float(camera["cx"]), float(camera["cy"])
 
+    @property
+    def foas(self) -> pd.DataFrame:
+        """``foas.csv`` of every segment, one frame with a ``segment`` column (first), in segment order."""
+        return self._table("foas")
+
+    @property
+    def overall(self) -> pd.DataFrame:
+        """``overall.csv`` of every segment in one frame (the table has its own ``segment`` column)."""
+        return self._table("overall")
+
+    @property
+    def removed(self) -> pd.DataFrame:
+        """``removed.csv`` of every segment, one frame with a ``segment`` column (first), in segment order."""
+        return self._table("removed")
+
+    def _table(self, name: str) -> pd.DataFrame:
+        parts = []
+        for k, segment in sorted(self.segments.items()):
+            table = getattr(segment, name)
+            parts.append(table if "segment" in table.columns else table.assign(segment=k)[["segment", *table.columns]])
+        return pd.concat(parts, ignore_index=True)
+
 
 def _read_table(path: Path, schema: Schema) -> pd.DataFrame:
     if not path.is_file():

@@ -35,7 +35,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from pgv import __version__
+from pgv._version import __version__
 from pgv.evaluation.report import PREDICTORS, evaluate_run
 from pgv.perceptibility.params import RULES, AnalysisParams
 from pgv.run import analyze_video

@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from pgv import __version__
+from pgv._version import __version__
 from pgv.atomic import write_text_atomic
 from pgv.errors import InputError
 from pgv.perceptibility.camera import Camera
