@@ -30,6 +30,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "batch": ("batch", "Analyze a dive archive in parallel: complete runs skipped, failures kept apart, a summary."),
     "simulate": ("simulate", "Render a synthetic reef approach with its ground truth (open or closed loop)."),
     "evaluate": ("evaluate", "Measure a run against its dive's truth: tracking, attention, exit prediction, servo."),
+    "export": ("export", "Export runs' FOA tracks and tables: VIAME CSV (DIVE), MOTChallenge, Parquet."),
+    "report": ("report", "Write the HTML page of a run (RUN/report.html) or of a batch (BATCH/index.html)."),
 }
 
 # Typer >= 0.20 vendors its own copy of click; take the exception classes from wherever typer's come from.

@@ -20,7 +20,7 @@ from pgv.batch import DEFAULT_PATTERNS, SCHEDULER_LOCAL
 from pgv.cli import options as o
 from pgv.cli.config import load_config, resolve
 from pgv.cli.progress import Progress
-from pgv.errors import Interrupted, UsageError
+from pgv.errors import InputError, Interrupted, UsageError
 from pgv.reports.manifest import STATUS_FAILED, STATUS_INTERRUPTED
 
 if TYPE_CHECKING:
@@ -80,6 +80,25 @@ class _Display:
         frames = ", ".join(f"{self.names[i]} {done}/{total}" for i, (done, total) in self.running.items())
         self.progress.label = f"batch [{frames}]" if frames else "batch"
         self.progress.update(videos_done)
+
+
+def _on_target(result: BatchResult, *, quiet: bool) -> dict[int, dict[str, Any]]:
+    """The on-target fraction of each finished video that has a truth file beside it (by its index in the plan)."""
+    from pgv.evaluation.ontarget import dive_on_target
+
+    extra: dict[int, dict[str, Any]] = {}
+    for i, (video, r) in enumerate(zip(result.plan.videos, result.results, strict=True)):
+        if r.status in (STATUS_FAILED, STATUS_INTERRUPTED):
+            continue
+        try:
+            fraction = dive_on_target(video.run_dir, video.path)
+        except InputError as exc:  # a truth file that does not fit: the column stays empty, and the batch says why
+            if not quiet:
+                typer.echo(f"pgv batch: warning: {video.name}: no on-target fraction ({exc})", err=True)
+            continue
+        if fraction is not None:
+            extra[i] = {"on_target_fraction": fraction}
+    return extra
 
 
 def _report(result: BatchResult, summary: Path) -> str:
@@ -165,11 +184,20 @@ def batch(
                                on_frames=display.on_frames)
         finally:
             display.progress.close()
-    summary = write_summary(result)
+    extra = _on_target(result, quiet=quiet)
+    summary = write_summary(result, extra)
+    index = None
+    if options.get("plot"):
+        from pgv.reports.html import write_batch_index
+
+        index, _ = write_batch_index(plan.out)
     if not quiet:
         typer.echo(_report(result, summary), err=True)
+        if index is not None:
+            typer.echo(f"pgv batch: reports in {index}", err=True)
     if as_json:
-        typer.echo(json.dumps({**result.to_dict(), "summary": str(summary)}, indent=2))
+        typer.echo(json.dumps({**result.to_dict(extra), "summary": str(summary),
+                               **({"index": str(index)} if index else {})}, indent=2))
     if result.interrupted:
         raise Interrupted(f"batch interrupted with {result.counts[STATUS_INTERRUPTED]} of {len(result.results)} "
                           "videos unfinished; run the same command again to resume")

@@ -8,6 +8,7 @@ from typing import Annotated, Any
 
 import typer
 
+from pgv.cli.progress import Progress
 from pgv.errors import InputError, UsageError
 from pgv.reports.layout import FIGURE_FORMATS, FIGURES_DIR
 
@@ -47,25 +48,41 @@ def plot(
     as_json: Annotated[bool, typer.Option("--json", help="Print a machine-readable summary on stdout.")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")] = False,
 ) -> int:
-    """Draw the paper's Fig. 5-9 per segment, the overall perceptibility and the servo into RUN/figures/."""
+    """Draw the paper's Fig. 5-9 per segment, the overall perceptibility and the servo into RUN/figures/.
+
+    Then writes RUN/report.html, the run's page with its figures. A progress line per run goes to stderr; the
+    results (what was written, or --json) to stdout.
+    """
     from pgv.reports.figures import plot_run
+    from pgv.reports.html import write_run_report
 
     if fmt not in FIGURE_FORMATS:
         raise UsageError(f"--format must be one of {', '.join(FIGURE_FORMATS)}; got {fmt!r}")
     chosen = None if segments is None else parse_segments(segments)
     summary: list[dict[str, Any]] = []
     for run in runs:
+        progress = Progress(f"plot {run.name}", 0, "figures", enabled=not quiet)
+
+        def step(done: int, total: int, p: Progress = progress) -> None:
+            p.total = total
+            p.update(done)
+
         try:
-            written = plot_run(run, fmt=fmt, segments=chosen)
+            try:
+                written = plot_run(run, fmt=fmt, segments=chosen, on_progress=step)
+            finally:
+                if progress.done:  # no progress line before an error that stopped the run at once
+                    progress.close()
+            page = write_run_report(run)
         except InputError as exc:
             if len(runs) == 1 and not as_json:
                 raise
             typer.echo(f"pgv: error: {exc}", err=True)
             summary.append({"run": str(run), "status": "failed", "error": str(exc), "figures": []})
             continue
-        summary.append({"run": str(run), "status": "ok", "figures": [str(p) for p in written]})
+        summary.append({"run": str(run), "status": "ok", "figures": [str(p) for p in written], "report": str(page)})
         if not quiet and not as_json:
-            typer.echo(f"{run}: {len(written)} figures in {run / FIGURES_DIR}")
+            typer.echo(f"{run}: {len(written)} figures in {run / FIGURES_DIR}, report {page}")
     if as_json:
         typer.echo(json.dumps({"runs": summary}, indent=2))
     return 1 if any(s["status"] != "ok" for s in summary) else 0

@@ -16,8 +16,9 @@ attributes: ``saliency``, ``perceptibility``, ``perceptibility_without`` (vertic
 MOTChallenge (Milan et al. 2016, "MOT16: a benchmark for multi-object tracking", arXiv:1603.00831, Sect. 3.3; the
 ``mot15-2D`` layout that py-motmetrics' ``loadtxt`` and TrackEval read): comma-separated, no header, one row per
 detection ``frame, id, bb_left, bb_top, bb_width, bb_height, conf, x, y, z`` with 1-based frames (video frame + 1),
-``conf`` the saliency and ``x, y, z = -1`` (a 2-D result). The columns MOT has no place for go to a sidecar CSV
-keyed by the same ``frame, id``.
+1-based pixel coordinates (the benchmark's MATLAB convention: pgv's pixel ``x`` is MOT's ``x + 1``; py-motmetrics
+subtracts the 1 when it reads the file), ``conf`` the saliency and ``x, y, z = -1`` (a 2-D result). The columns
+MOT has no place for go to a sidecar CSV keyed by the same ``frame, id``.
 
 Parquet: one file per table (``foas``, ``overall``, ``removed``) holding every segment's rows, with a ``segment``
 column; each column's unit and meaning from :mod:`pgv.reports.tables` are in its Arrow field metadata.
@@ -42,7 +43,8 @@ import pandas as pd
 from pgv._version import __version__
 from pgv.atomic import atomic_path, write_text_atomic
 from pgv.errors import InputError, UsageError
-from pgv.reports.layout import MOT_NAME, MOT_SIDECAR_NAME, PARQUET_DIR, VIAME_NAME
+from pgv.perceptibility.params import SuperpixelParams
+from pgv.reports.layout import EXPORT_FORMATS, MOT_NAME, MOT_SIDECAR_NAME, PARQUET_DIR, VIAME_NAME
 from pgv.reports.runfolder import RunData, load_run
 from pgv.reports.tables import FOAS, OVERALL, REMOVED, Column, Schema, format_value
 
@@ -50,7 +52,7 @@ __all__ = ["FORMATS", "export_run", "foa_boxes", "mot_rows", "viame_rows", "writ
            "write_viame"]
 
 #: Export formats, as ``pgv export --format`` names them.
-FORMATS = ("viame", "mot", "parquet")
+FORMATS = EXPORT_FORMATS
 
 #: The two comment lines that open a VIAME CSV: the column legend (as VIAME's and DIVE's writers spell it).
 VIAME_LEGEND = (
@@ -107,7 +109,8 @@ def foa_boxes(run: RunData, table: pd.DataFrame, box_px: float | None = None) ->
     """
     width, height = run.image_size
     if box_px is None:
-        n_segments = int(run.manifest["parameters"]["superpixels"]["n_segments"])
+        superpixels = (run.manifest.get("parameters") or {}).get("superpixels") or {}
+        n_segments = int(superpixels.get("n_segments", SuperpixelParams().n_segments))
         area = (table["mask_x1_px"] - table["mask_x0_px"]) * (table["mask_y1_px"] - table["mask_y0_px"])
         side = np.sqrt(np.maximum(area.to_numpy(float), 1.0) / n_segments)
     else:
@@ -157,7 +160,7 @@ def mot_rows(run: RunData, box_px: float | None = None) -> tuple[list[list[str]]
     for i, r in enumerate(table.itertuples(index=False)):
         x0, y0, x1, y1 = boxes[i]
         frame, foa = int(r.frame) + 1, int(r.foa_id)
-        mot.append([str(frame), str(foa), *(format_value(v, ".2f") for v in (x0, y0, x1 - x0, y1 - y0)),
+        mot.append([str(frame), str(foa), *(format_value(v, ".2f") for v in (x0 + 1, y0 + 1, x1 - x0, y1 - y0)),
                     format_value(r.saliency, ".6f"), "-1", "-1", "-1"])
         values = {**r._asdict(), "frame": frame, "id": foa, "video_frame": int(r.frame)}
         sidecar.append([format_value(values[c.name], c.fmt) for c in MOT_SIDECAR.columns])
@@ -207,11 +210,7 @@ def write_parquet(run: RunData, folder: Path) -> list[Path]:
     folder.mkdir(parents=True, exist_ok=True)
     written = []
     for schema, attr in ((FOAS, "foas"), (OVERALL, "overall"), (REMOVED, "removed")):
-        parts = []
-        for k, seg in run.segments.items():
-            part = getattr(seg, attr)
-            parts.append(part if "segment" in part.columns else part.assign(segment=k))
-        frame = pd.concat(parts, ignore_index=True)
+        frame = getattr(run, attr)  # every segment's rows, with a segment column
         first = ["segment"] + [c for c in schema.header if c != "segment"]
         frame = frame[first + [c for c in frame.columns if c not in first]]
         for column in schema.columns:  # an all-empty column reads back as float; keep the schema's type

@@ -18,6 +18,7 @@ FOA ids have the same colour in every figure and in the annotated frames (:func:
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import re
@@ -530,7 +531,10 @@ def _save(fig: Figure, path: Path, fmt: str) -> Path:
     return path
 
 
-def plot_run(run_dir: str | os.PathLike[str], *, fmt: str = "png", segments: Sequence[int] | None = None) -> list[Path]:
+def plot_run(
+    run_dir: str | os.PathLike[str], *, fmt: str = "png", segments: Sequence[int] | None = None,
+    on_progress: Callable[[int, int], None] | None = None,
+) -> list[Path]:
     """Write every figure of a complete run into ``RUN/figures/``.
 
     Parameters
@@ -541,6 +545,8 @@ def plot_run(run_dir: str | os.PathLike[str], *, fmt: str = "png", segments: Seq
         Format of every figure but Fig. 5, which is always PNG.
     segments : sequence of int, optional
         1-based segments whose per-segment figures to draw; default all. The whole-run figures are always drawn.
+    on_progress : callable, optional
+        Called as ``on_progress(figures_written, figures_to_write)`` after each figure.
 
     Returns
     -------
@@ -565,12 +571,17 @@ def plot_run(run_dir: str | os.PathLike[str], *, fmt: str = "png", segments: Seq
     out = run.path / FIGURES_DIR
     try:
         out.mkdir(exist_ok=True)
-        written = []
+        jobs: list[tuple[Callable[[], Figure], Path, str]] = []
         for k in chosen:
-            written.append(_save(fig5_frame(run, k), out / f"fig5_frames_segment_{k}.png", "png"))
-            for stem, build in _SEGMENT_FIGURES:
-                written.append(_save(build(run, k), out / f"{stem}_segment_{k}.{fmt}", fmt))
-        written += [_save(build(run), out / f"{stem}.{fmt}", fmt) for stem, build in _RUN_FIGURES]
+            jobs.append((functools.partial(fig5_frame, run, k), out / f"fig5_frames_segment_{k}.png", "png"))
+            jobs += [(functools.partial(build, run, k), out / f"{stem}_segment_{k}.{fmt}", fmt)
+                     for stem, build in _SEGMENT_FIGURES]
+        jobs += [(functools.partial(build, run), out / f"{stem}.{fmt}", fmt) for stem, build in _RUN_FIGURES]
+        written = []
+        for draw, path, kind in jobs:
+            written.append(_save(draw(), path, kind))
+            if on_progress is not None:
+                on_progress(len(written), len(jobs))
     except OSError as exc:
         raise InputError(f"{out}: cannot write figures ({exc.strerror or exc})") from None
     return written

@@ -80,6 +80,4 @@ def segment_figures(run: RunData) -> dict[int, KeyFigures]:
 
 def run_figures(run: RunData) -> KeyFigures:
     """The key figures of the whole run (all segments' rows together)."""
-    segments = list(run.segments.values())
-    return _figures(*(pd.concat([getattr(s, t) for s in segments], ignore_index=True)
-                      for t in ("foas", "overall", "removed")))
+    return _figures(run.foas, run.overall, run.removed)

@@ -1,6 +1,6 @@
 """The names in a run folder (docs/design.md §8): the one place that says what each file and folder is called.
 
-Imports nothing, so that the command line can name these files in its help without loading the writers::
+Imports nothing but typing, so that the command line can name these files in its help without loading the writers::
 
     RUN/run.json                 MANIFEST_NAME
     RUN/segment_<k>/*.csv        segment_dir_name(k), the tables of pgv.reports.tables
@@ -13,9 +13,13 @@ Imports nothing, so that the command line can name these files in its help witho
     RUN/parquet/*.parquet        PARQUET_DIR
 """
 
+from typing import Literal, get_args
+
 __all__ = [
-    "EVALUATION_NAME", "FIGURES_DIR", "FIGURE_FORMATS", "INDEX_NAME", "MANIFEST_NAME", "MOT_NAME", "MOT_SIDECAR_NAME",
-    "OVERLAY_NAME", "PARQUET_DIR", "REPORT_NAME", "VIAME_NAME", "segment_dir_name",
+    "EVALUATION_NAME", "EXPORT_FORMATS", "FIGURES_DIR", "FIGURE_FORMATS", "INDEX_NAME", "MANIFEST_NAME", "MOT_NAME",
+    "MOT_SIDECAR_NAME",
+    "OVERLAY_NAME", "PARQUET_DIR", "REPORT_NAME", "VIAME_NAME", "ExportFormat",
+    "segment_dir_name",
 ]
 
 MANIFEST_NAME = "run.json"
@@ -29,6 +33,9 @@ VIAME_NAME = "tracks.viame.csv"
 MOT_NAME = "tracks.mot.txt"
 MOT_SIDECAR_NAME = "tracks.mot.extra.csv"
 PARQUET_DIR = "parquet"
+#: The formats of pgv export, each named by the tool that reads it.
+ExportFormat = Literal["viame", "mot", "parquet"]
+EXPORT_FORMATS: tuple[str, ...] = get_args(ExportFormat)
 
 
 def segment_dir_name(segment: int) -> str:

@@ -312,5 +312,11 @@ BATCH_SUMMARY = Schema(
         Column("seconds", "s", "wall time spent on the video in this batch (0 when skipped)", ".3f"),
         Column("error", "-", "why the video failed or was not finished; empty otherwise", "s"),
         Column("run_dir", "-", "the video's run folder, relative to the batch's output folder", "s"),
+        Column("frames_classified", "-", "analyzed frames whose status is ok (empty unless the run is complete)", "d"),
+        Column("median_track_length", "frames", "median number of analyzed frames per FOA id", ".1f"),
+        Column("removed_rows", "-", "hull vertices removed by the rule, rows of removed.csv over all segments", "d"),
+        Column("median_abs_servo_error_px", "px", "median length of the servo error (error_x_px, error_y_px)", ".3f"),
+        Column("on_target_fraction", "-", "fraction of FOA rows inside the target outline of the truth file beside "
+               "the video (DIVE.truth.json); empty without one", ".4f"),
     ),
 )

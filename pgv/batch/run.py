@@ -8,7 +8,9 @@ from __future__ import annotations
 import csv
 import time
 from collections import Counter
+from collections.abc import Mapping
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -17,11 +19,18 @@ from pgv.batch import STATUS_SKIPPED
 from pgv.batch.local import OnFrames, OnResult, run_local
 from pgv.batch.plan import BatchPlan
 from pgv.errors import InputError
+from pgv.reports.keyfigures import run_figures
 from pgv.reports.manifest import STATUS_COMPLETE, STATUS_FAILED, STATUS_INTERRUPTED
+from pgv.reports.runfolder import load_run
 from pgv.reports.tables import BATCH_SUMMARY, format_value
 from pgv.run import RunResult
 
-__all__ = ["BatchResult", "run_batch", "write_summary"]
+__all__ = ["DIVE_RESULTS", "BatchResult", "dive_results", "run_batch", "write_summary"]
+
+#: The per-dive result columns of the batch summary: key figures of the run folder, and (given by the command line,
+#: which reads truth files) the on-target fraction.
+DIVE_RESULTS = ("frames_classified", "median_track_length", "removed_rows", "median_abs_servo_error_px",
+                "on_target_fraction")
 
 
 @dataclass(frozen=True)
@@ -39,8 +48,19 @@ class BatchResult:
         tally = Counter(r.status for r in self.results)
         return {s: tally[s] for s in (STATUS_COMPLETE, STATUS_SKIPPED, STATUS_FAILED, STATUS_INTERRUPTED)}
 
-    def rows(self) -> list[dict[str, Any]]:
-        """One row per video with the columns of :data:`pgv.reports.tables.BATCH_SUMMARY`."""
+    @cached_property
+    def _dive_results(self) -> tuple[dict[str, Any], ...]:
+        """Each video's results read from its run folder (:func:`dive_results`); empty for runs not complete."""
+        return tuple(dive_results(video.run_dir) if r.status in (STATUS_COMPLETE, STATUS_SKIPPED) else {}
+                     for video, r in zip(self.plan.videos, self.results, strict=True))
+
+    def rows(self, extra: Mapping[int, Mapping[str, Any]] | None = None) -> list[dict[str, Any]]:
+        """One row per video with the columns of :data:`pgv.reports.tables.BATCH_SUMMARY`.
+
+        ``extra`` maps a video's index in the plan to more values of its row (``on_target_fraction``, which needs
+        the evaluation's truth reader); a result column without a value is ``None`` (an empty field).
+        """
+        extra = extra or {}
         return [
             {
                 "video": video.name,
@@ -49,28 +69,48 @@ class BatchResult:
                 "seconds": r.seconds,
                 "error": r.error,
                 "run_dir": video.run_dir.relative_to(self.plan.out).as_posix(),
+                **dict.fromkeys(DIVE_RESULTS),
+                **results,
+                **extra.get(i, {}),
             }
-            for video, r in zip(self.plan.videos, self.results, strict=True)
+            for i, (video, r, results) in enumerate(zip(self.plan.videos, self.results, self._dive_results,
+                                                        strict=True))
         ]
 
-    def to_dict(self) -> dict[str, Any]:
+    def to_dict(self, extra: Mapping[int, Mapping[str, Any]] | None = None) -> dict[str, Any]:
         """Plain dict for ``--json``: the summary rows with each video's path and warnings, and the counts."""
         videos = [
             {**row, "seconds": round(row["seconds"], 3), "path": r.video, "warnings": r.warnings}
-            for row, r in zip(self.rows(), self.results, strict=True)
+            for row, r in zip(self.rows(extra), self.results, strict=True)
         ]
         return {"out": str(self.plan.out), "seconds": round(self.seconds, 3), "interrupted": self.interrupted,
                 "counts": self.counts, "videos": videos}
 
 
-def write_summary(result: BatchResult) -> Path:
-    """Write ``DIR/batch_summary.csv`` atomically (RFC-4180, schema :data:`pgv.reports.tables.BATCH_SUMMARY`)."""
+def dive_results(run_dir: Path) -> dict[str, Any]:
+    """The per-dive results of a complete run folder for the batch summary (:mod:`pgv.reports.keyfigures`).
+
+    ``{}`` when the folder cannot be read as a complete run (removed or damaged since it was analyzed).
+    """
+    try:
+        figures = run_figures(load_run(run_dir))
+    except InputError:
+        return {}
+    values = figures.to_dict()
+    return {name: values[name] for name in DIVE_RESULTS if name in values}
+
+
+def write_summary(result: BatchResult, extra: Mapping[int, Mapping[str, Any]] | None = None) -> Path:
+    """Write ``DIR/batch_summary.csv`` atomically (RFC-4180, schema :data:`pgv.reports.tables.BATCH_SUMMARY`).
+
+    ``extra``: more values of some rows, as for :meth:`BatchResult.rows`.
+    """
     path = result.plan.out / BATCH_SUMMARY.file_name
     try:
         with atomic_write(path, "w", encoding="utf-8", newline="") as fh:
             writer = csv.writer(fh, lineterminator="\r\n")
             writer.writerow(BATCH_SUMMARY.header)
-            for row in result.rows():
+            for row in result.rows(extra):
                 writer.writerow([format_value(row[c.name], c.fmt) for c in BATCH_SUMMARY.columns])
     except OSError as exc:
         raise InputError(f"cannot write {path}: {exc.strerror or exc}") from None
