@@ -6,7 +6,7 @@ STAMP := $(VENV)/.pgv-installed
 SAMPLE := sample_data/reef_approach.mp4
 DEMO_RUN := pgv-runs/reef_approach
 
-.PHONY: test demo lint bench clean
+.PHONY: test demo lint bench clean browser
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -17,7 +17,17 @@ $(STAMP): pyproject.toml
 lint: $(STAMP)
 	$(BIN)/ruff check .
 
-test: $(STAMP)
+# The headless browser of tests/test_browser.py: Debian's chromium (a test tool's own browser download does not work
+# everywhere pgv is tested). A no-op where it is installed; where it cannot be installed (not root, no apt, no
+# network) a note, and those tests skip.
+browser:
+	@command -v chromium >/dev/null 2>&1 || { \
+	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1 && \
+	     (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium chromium-driver) \
+	     >/dev/null 2>&1; then echo "make: installed chromium for the browser tests"; \
+	  else echo "make: chromium is not installed and could not be: the browser tests will skip"; fi; }
+
+test: $(STAMP) browser
 	$(BIN)/ruff check .
 	$(BIN)/python -m pytest
 

@@ -13,7 +13,7 @@ video); 3. frame, 0-based; 4-7. box ``TL_x, TL_y, BR_x, BR_y`` in pixels; 8. con
 attributes: ``saliency``, ``perceptibility``, ``perceptibility_without`` (vertices only), ``is_vertex``,
 ``removed`` (``true`` on the frames where the classification removed the FOA), ``is_new`` and ``segment``.
 
-MOTChallenge (Milan et al. 2016, "MOT16: a benchmark for multi-object tracking", arXiv:1603.00831, Sect. 3.3; the
+MOTChallenge (Milan et al. 2016, "MOT16: a benchmark for multi-object tracking", arXiv:1603.00831; the
 ``mot15-2D`` layout that py-motmetrics' ``loadtxt`` and TrackEval read): comma-separated, no header, one row per
 detection ``frame, id, bb_left, bb_top, bb_width, bb_height, conf, x, y, z`` with 1-based frames (video frame + 1),
 1-based pixel coordinates (the benchmark's MATLAB convention: pgv's pixel ``x`` is MOT's ``x + 1``; py-motmetrics

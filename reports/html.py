@@ -40,9 +40,11 @@ th { text-align: left; background: #f3f5f9; } td.n { text-align: right; font-var
 .muted { color: #667; } .warn { color: #a04000; } .failed { color: #b00020; font-weight: 600; }
 figure { display: inline-block; margin: .5em 1em .5em 0; vertical-align: top; }
 figure img { max-width: 520px; border: 1px solid #dde; } figcaption { font-size: .85em; color: #556; }
-video { max-width: 100%; background: #000; }
+video { max-width: 100%; background: #000; } img.thumb { width: 160px; vertical-align: middle; }
 """
 
+#: The figure shown small for each dive of a batch index (when the run has it).
+THUMBNAIL = "overall_perceptibility"
 #: Rows of the key-figure tables: (attribute of KeyFigures, label, number format).
 _FIGURE_ROWS: tuple[tuple[str, str, str], ...] = (
     ("frames", "frames analyzed", "d"),
@@ -242,6 +244,11 @@ def batch_index_html(batch_dir: Path, rows: list[dict[str, str]]) -> str:
         links = []
         if (batch_dir / run_dir / REPORT_NAME).is_file():
             links.append(f'<a href="{_href(run_dir / REPORT_NAME)}">report</a>')
+        thumbnail = Path(FIGURES_DIR) / f"{THUMBNAIL}.png"
+        if (batch_dir / run_dir / thumbnail).is_file():
+            target = run_dir / (REPORT_NAME if (batch_dir / run_dir / REPORT_NAME).is_file() else thumbnail)
+            links.insert(0, f'<a href="{_href(target)}"><img class="thumb" src="{_href(run_dir / thumbnail)}" '
+                         f'alt="overall perceptibility of {_e(row["video"])}" loading="eager"></a>')
         if (batch_dir / run_dir / OVERLAY_NAME).is_file():
             links.append(f'<a href="{_href(run_dir / OVERLAY_NAME)}">overlay</a>')
         if (batch_dir / run_dir).is_dir():
