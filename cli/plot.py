@@ -71,8 +71,7 @@ def plot(
             try:
                 written = plot_run(run, fmt=fmt, segments=chosen, on_progress=step)
             finally:
-                if progress.done:  # no progress line before an error that stopped the run at once
-                    progress.close()
+                progress.close()
             page = write_run_report(run)
         except InputError as exc:
             if len(runs) == 1 and not as_json:

@@ -69,8 +69,11 @@ class Progress:
                 self.stream.flush()
 
     def close(self) -> None:
-        """Draw the final state and end the line."""
-        if not self.enabled:
+        """Draw the final state and end the line; nothing when no unit was done (no progress line before an error)."""
+        if not self.enabled or self.done == 0:
+            if self.enabled and self.tty and self._last_draw:  # a line drawn at 0 is ended
+                self.stream.write("\n")
+                self.stream.flush()
             return
         if self.tty:
             self.stream.write("\r" + self._line() + "\x1b[K\n")

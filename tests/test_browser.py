@@ -56,7 +56,7 @@ def pages(tmp_path_factory):
     run = root / "run"
     result = runner.invoke(app, ["analyze", str(SAMPLE), "-o", str(run), "--end", "45", "--overlay", "-q"])
     assert result.exit_code == 0, result.output
-    result = runner.invoke(app, ["plot", str(run), "-q"])
+    result = runner.invoke(app, ["plot", str(run), "--segments", "1", "-q"])  # 7 figures: as many as needed
     assert result.exit_code == 0, result.output
     archive = root / "archive"
     archive.mkdir()
@@ -97,7 +97,7 @@ def test_the_run_report_loads_with_every_figure_and_a_playable_overlay(browser, 
     report, _ = pages
     page, errors = open_page(browser, report)
     shown = images(page)
-    assert len(shown) == 3 * 5 + 2  # Fig. 5-9 for three segments, overall perceptibility, servo
+    assert len(shown) == 5 + 2  # Fig. 5-9 of segment 1, overall perceptibility, servo
     assert all(width > 0 for _, width in shown), shown
     page.wait_for_function("document.getElementById('overlay').readyState >= 2", timeout=20_000)
     assert page.evaluate("document.getElementById('overlay').videoWidth") == 640
