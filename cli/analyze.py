@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
 from pgv.cli import options as o
+from pgv.cli import output
 from pgv.cli.config import load_config, resolve
 from pgv.cli.progress import Progress
 from pgv.errors import Interrupted, PgvError, UsageError
@@ -35,7 +35,9 @@ def _run_dirs(videos: list[Path], out: Path | None) -> list[Path]:
 
 @o.analysis_options
 def analyze(
-    videos: Annotated[list[Path], typer.Argument(help="Video file(s) to analyze.", show_default=False)],
+    videos: Annotated[
+        list[Path], typer.Argument(metavar="VIDEO...", help="Video file(s) to analyze.", show_default=False)
+    ],
     out: Annotated[
         Path | None,
         typer.Option("--out", "-o", help="Run folder; with several videos, the folder that gets one run folder "
@@ -68,7 +70,7 @@ def analyze(
             except Interrupted:
                 raise
             except PgvError as exc:
-                if len(videos) == 1:
+                if len(videos) == 1 and not as_json:
                     raise
                 typer.echo(f"pgv: error: {exc}", err=True)
                 results.append(RunResult(str(video), str(run_dir), "failed", error=str(exc)))
@@ -82,5 +84,5 @@ def analyze(
                 for w in result.warnings:
                     typer.echo(f"{video.name}: warning: {w}", err=True)
     if as_json:
-        typer.echo(json.dumps({"runs": [r.to_dict() for r in results]}, indent=2))
+        output.print_json({"runs": [r.to_dict() for r in results]})
     return 1 if any(r.status != "complete" for r in results) else 0

@@ -17,8 +17,9 @@ import traceback
 from typing import Annotated, Any
 
 import typer
-from typer.core import TyperGroup
+from typer.core import TyperArgument, TyperGroup, TyperOption
 
+from pgv.cli import output
 from pgv.errors import PgvError
 
 #: The commands, in the order ``pgv --help`` lists them: name -> (module under pgv.cli, its line in the listing).
@@ -40,8 +41,67 @@ _click = sys.modules[typer.BadParameter.__module__]
 
 def _fail(message: str, code: int) -> None:
     line = " ".join(part.strip() for part in message.splitlines() if part.strip())  # OpenCV errors span lines
+    line = line.replace("Value error, ", "")  # typer's prefix on a refused choice
     typer.echo(f"pgv: {line}", err=True)
+    if _wants_json() and not output.json_printed():  # --json: a JSON document on stdout, whatever happened
+        output.print_json({"error": line.split(": ", 1)[1] if ": " in line else line, "exit_code": code})
     sys.exit(code)
+
+
+def _wants_json() -> bool:
+    """Whether the command line asked for --json (before a ``--``), read from the arguments being parsed."""
+    args = _ARGS[-1] if _ARGS else sys.argv[1:]
+    head = args[: args.index("--")] if "--" in args else args
+    return "--json" in head
+
+
+#: The arguments of the command lines being run (a stack: CliRunner may nest).
+_ARGS: list[list[str]] = []
+
+#: Metavar of an option's value by its type, in click's spelling (``--foas INTEGER``).
+_TYPE_METAVARS = {"int": "INTEGER", "float": "FLOAT", "str": "TEXT", "Path": "PATH", "bool": "BOOLEAN"}
+
+
+class _Argument(TyperArgument):
+    """An argument shown as its metavar alone: ``VIDEO...`` (not ``{videos}...``, ``videos... <list[Path]>``)."""
+
+    def _rich_display_name(self) -> str:
+        name = self.metavar or (self.name or "").upper()
+        return name if self.nargs == 1 or name.endswith("...") else f"{name}..."
+
+    def _usage_display_name(self) -> str:
+        name = self._rich_display_name()
+        return name if self.required else f"[{name}]"
+
+    def display_type_rich(self, ctx: Any) -> str:
+        return ""
+
+    def get_error_hint(self, ctx: Any = None) -> str:
+        return f"'{self._rich_display_name()}'"
+
+
+class _Option(TyperOption):
+    """An option whose value is shown by its metavar, its choices, or click's type name (``--foas INTEGER``)."""
+
+    def display_type_rich(self, ctx: Any) -> str:
+        if self.metavar:
+            return self.metavar
+        descriptor = self.type_descriptor
+        if descriptor.is_choice:
+            return "[" + "|".join(str(c) for c in descriptor.choices or ()) + "]"
+        bare = self.bare_type()
+        if bare.startswith("list[") and bare.endswith("]"):
+            bare = bare[5:-1]
+        return _TYPE_METAVARS.get(bare, bare.upper())
+
+
+def _clean_metavars(command: Any) -> Any:
+    for param in command.params:
+        if type(param) is TyperArgument:
+            param.__class__ = _Argument
+        elif type(param) is TyperOption:
+            param.__class__ = _Option
+    return command
 
 
 def load_command(name: str) -> Any:
@@ -49,8 +109,8 @@ def load_command(name: str) -> Any:
     module, short_help = COMMANDS[name]
     function = getattr(importlib.import_module(f"pgv.cli.{module}"), name)
     one = typer.Typer(add_completion=False, pretty_exceptions_enable=False, rich_markup_mode=None)
-    one.command(name, short_help=short_help)(function)
-    return typer.main.get_command(one)
+    one.command(name, short_help=short_help, context_settings={"help_option_names": ["-h", "--help"]})(function)
+    return _clean_metavars(typer.main.get_command(one))
 
 
 class PgvGroup(TyperGroup):
@@ -67,6 +127,15 @@ class PgvGroup(TyperGroup):
             formatter.write_dl([(name, line) for name, (_, line) in COMMANDS.items()])
 
     def main(self, *args: Any, standalone_mode: bool = True, **kwargs: Any) -> Any:
+        arguments = kwargs.get("args", args[0] if args else None)
+        _ARGS.append(list(arguments) if arguments is not None else sys.argv[1:])
+        output.reset()
+        try:
+            return self._main(*args, standalone_mode=standalone_mode, **kwargs)
+        finally:
+            _ARGS.pop()
+
+    def _main(self, *args: Any, standalone_mode: bool = True, **kwargs: Any) -> Any:
         try:
             rv = super().main(*args, standalone_mode=False, **kwargs)
         except _click.NoArgsIsHelpError as exc:

@@ -9,7 +9,6 @@ interrupted (finished runs stay complete; the same command again resumes).
 
 from __future__ import annotations
 
-import json
 import os
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
@@ -18,6 +17,7 @@ import typer
 
 from pgv.batch import DEFAULT_PATTERNS, SCHEDULER_LOCAL
 from pgv.cli import options as o
+from pgv.cli import output
 from pgv.cli.config import load_config, resolve
 from pgv.cli.progress import Progress
 from pgv.errors import InputError, Interrupted, UsageError
@@ -196,8 +196,8 @@ def batch(
         if index is not None:
             typer.echo(f"pgv batch: reports in {index}", err=True)
     if as_json:
-        typer.echo(json.dumps({**result.to_dict(extra), "summary": str(summary),
-                               **({"index": str(index)} if index else {})}, indent=2))
+        output.print_json({**result.to_dict(extra), "summary": str(summary),
+                           **({"index": str(index)} if index else {})})
     if result.interrupted:
         raise Interrupted(f"batch interrupted with {result.counts[STATUS_INTERRUPTED]} of {len(result.results)} "
                           "videos unfinished; run the same command again to resume")

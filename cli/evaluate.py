@@ -7,11 +7,13 @@ The metrics are defined in :mod:`pgv.evaluation.labels`, their aggregation in :m
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Literal
 
 import typer
 
+from pgv.cli import output
 from pgv.evaluation.defaults import DEFAULT_HORIZON_FRAMES, DEFAULT_SWITCH_TOLERANCE_PX, DEFAULT_VELOCITY_WINDOW
+from pgv.perceptibility.params import TASKS
 from pgv.reports.layout import EVALUATION_NAME
 
 __all__ = ["evaluate"]
@@ -22,12 +24,14 @@ def evaluate(
     truth: Annotated[
         Path, typer.Argument(metavar="TRUTH", help="The dive's truth file (DIVE.truth.json).", show_default=False)
     ],
-    k: Annotated[
-        int, typer.Option("--k", metavar="FRAMES", help="Horizon K of 'leaves the field of view within K frames'.")
+    horizon: Annotated[
+        int, typer.Option("--horizon", metavar="FRAMES",
+                          help="Horizon K of 'leaves the field of view within K frames'.")
     ] = DEFAULT_HORIZON_FRAMES,
+    k: Annotated[int | None, typer.Option("--k", hidden=True, help="The old name of --horizon.")] = None,
     task: Annotated[
-        str | None,
-        typer.Option("--task", help="Task space for recomputing the rules: rot2, yaw or full6. [default: the run's]"),
+        Literal[TASKS] | None,  # type: ignore[valid-type]
+        typer.Option("--task", help="Task space for recomputing the rules. [default: the run's]"),
     ] = None,
     switch_px: Annotated[
         float,
@@ -45,10 +49,12 @@ def evaluate(
     """Measure a run against its dive's truth: FOA tracking, attention, the rules' exit prediction, the servo."""
     from pgv.evaluation.report import evaluate_run, evaluation_json, format_report, write_evaluation
 
-    report = evaluate_run(run, truth, horizon=k, task=task, switch_tolerance_px=switch_px, velocity_window=window)
+    if k is not None:  # --k, kept working as a hidden alias of --horizon
+        horizon = k
+    report = evaluate_run(run, truth, horizon=horizon, task=task, switch_tolerance_px=switch_px, velocity_window=window)
     written = write_evaluation(report, out if out is not None else run / EVALUATION_NAME)
     if as_json:
-        typer.echo(evaluation_json(report), nl=False)
+        output.print_json_text(evaluation_json(report))
     else:
         typer.echo(format_report(report), nl=False)
     if not quiet:

@@ -6,12 +6,12 @@ to stdout; the progress line and messages to stderr.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Annotated, Any
 
 import typer
 
+from pgv.cli import output
 from pgv.cli.progress import Progress
 from pgv.errors import InputError, UsageError
 from pgv.reports.layout import MOT_NAME, PARQUET_DIR, VIAME_NAME, ExportFormat
@@ -85,5 +85,5 @@ def export(
         progress.update(i + 1)
     progress.close()
     if as_json:
-        typer.echo(json.dumps({"format": fmt, "runs": summary}, indent=2))
+        output.print_json({"format": fmt, "runs": summary})
     return 1 if any(s["status"] != "ok" for s in summary) else 0

@@ -10,12 +10,12 @@ import functools
 import inspect
 from collections.abc import Callable
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 import typer
 
 from pgv.errors import UsageError
-from pgv.perceptibility.params import ANALYSIS_OPTIONS, AnalysisParams
+from pgv.perceptibility.params import ANALYSIS_OPTIONS, MASK_GROWTHS, RULES, TASKS, AnalysisParams
 
 __all__ = ["ANALYSIS_OPTIONS", "analysis_options", "build_params"]
 
@@ -23,10 +23,16 @@ _D = AnalysisParams()
 
 Config = Annotated[Path | None, typer.Option("--config", help="TOML file of options ([command] table or top level).")]
 Foas = Annotated[int | None, typer.Option("--foas", help=f"Number of FOAs kept. [default: {_D.tracking.n_foas}]")]
+# Choices from the one home of their values (params): help lists them, completion completes them, and any other value
+# is a usage error naming the option.
 Rule = Annotated[
-    str | None, typer.Option("--rule", help=f"Vertex rule: paper, contribution or individual. [default: {_D.rule}]")
+    Literal[RULES] | None,  # type: ignore[valid-type]
+    typer.Option("--rule", help=f"Vertex rule (Section IV-A). [default: {_D.rule}]"),
 ]
-Task = Annotated[str | None, typer.Option("--task", help=f"Task space: rot2, yaw or full6. [default: {_D.task}]")]
+Task = Annotated[
+    Literal[TASKS] | None,  # type: ignore[valid-type]
+    typer.Option("--task", help=f"Task space: the camera velocities the Jacobian keeps. [default: {_D.task}]"),
+]
 Depth = Annotated[float | None, typer.Option("--depth", help="Depth of the FOAs in metres (needed by --task full6).")]
 Hfov = Annotated[
     float | None, typer.Option("--hfov", help=f"Horizontal field of view, degrees. [default: {_D.hfov_deg:g}]")
@@ -40,7 +46,8 @@ Scales = Annotated[
     str | None, typer.Option("--scales", help="Mask scale per segment, e.g. '1/3,1/2,1'. [default: 1/3,1/2,1]")
 ]
 Growth = Annotated[
-    str | None, typer.Option("--growth", help=f"Mask growth: step or linear. [default: {_D.mask.growth}]")
+    Literal[MASK_GROWTHS] | None,  # type: ignore[valid-type]
+    typer.Option("--growth", help=f"Mask growth between segments. [default: {_D.mask.growth}]"),
 ]
 Stride = Annotated[int | None, typer.Option("--stride", help="Analyze every N-th frame. [default: 1]")]
 Start = Annotated[int | None, typer.Option("--start", help="First frame to analyze (0-based). [default: 0]")]

@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Annotated, Any
 
 import typer
 
+from pgv.cli import output
 from pgv.cli.progress import Progress
 from pgv.errors import InputError, UsageError
 from pgv.reports.layout import FIGURE_FORMATS, FIGURES_DIR
@@ -81,7 +81,7 @@ def plot(
             continue
         summary.append({"run": str(run), "status": "ok", "figures": [str(p) for p in written], "report": str(page)})
         if not quiet and not as_json:
-            typer.echo(f"{run}: {len(written)} figures in {run / FIGURES_DIR}, report {page}")
+            typer.echo(f"{run}: {len(written)} figures in {run / FIGURES_DIR}, report {page}", err=True)
     if as_json:
-        typer.echo(json.dumps({"runs": summary}, indent=2))
+        output.print_json({"runs": summary})
     return 1 if any(s["status"] != "ok" for s in summary) else 0

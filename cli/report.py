@@ -7,12 +7,12 @@ lists. Any other folder must be a complete run. Figures are drawn first where th
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Annotated, Any
 
 import typer
 
+from pgv.cli import output
 from pgv.cli.progress import Progress
 from pgv.errors import InputError
 from pgv.reports.layout import FIGURES_DIR
@@ -83,5 +83,5 @@ def report(
         if not as_json:
             typer.echo(entry["page"])
     if as_json:
-        typer.echo(json.dumps({"pages": summary}, indent=2))
+        output.print_json({"pages": summary})
     return 1 if any(s["status"] != "ok" for s in summary) else 0

@@ -11,7 +11,6 @@ compared with the same vehicle flying open loop (servo off, same seed, initial h
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import re
 import sys
@@ -21,6 +20,7 @@ from typing import Annotated, Any
 import typer
 
 from pgv.cli import options as o
+from pgv.cli import output
 from pgv.errors import UsageError
 from pgv.evaluation.centring import CENTRED_FRACTION, CentringSummary, centring_summary
 from pgv.perceptibility.camera import DEFAULT_HFOV_DEG
@@ -125,7 +125,8 @@ def _centring_line(label: str, summary: CentringSummary) -> str:
 def simulate(
     out: Annotated[
         Path,
-        typer.Option("--out", help="Video file to write (.mp4). The truth goes beside it as <name>.truth.json."),
+        typer.Option("--out", "-o", metavar="VIDEO", help="Video file to write (.mp4). The truth goes beside it as "
+                     "<name>.truth.json.", show_default=False),
     ],
     seed: Annotated[int, typer.Option(help="Random seed: the same seed and options give the same files.")] = 0,
     duration: Annotated[float, typer.Option(help="Length of the dive, seconds.")] = TrajectoryParams.duration_s,
@@ -263,7 +264,7 @@ def simulate(
             "closed_loop": closed_loop,
             "centring": {k: _json_numbers(dataclasses.asdict(v)) for k, v in centring.items()},
         }
-        typer.echo(json.dumps(summary, indent=2))
+        output.print_json(summary)
     if not quiet:
         typer.echo(
             f"pgv simulate: wrote {out} ({n} frames, {params.width}x{params.height} at {params.fps:g} fps) "

@@ -43,6 +43,8 @@ figure img { max-width: 520px; border: 1px solid #dde; } figcaption { font-size:
 video { max-width: 100%; background: #000; } img.thumb { width: 160px; vertical-align: middle; }
 """
 
+#: The unit of the overall perceptibility ω per task space (ω = sqrt(det(JᵀJ)) has the unit px^m, m the task's size).
+_UNITS = {"rot2": "px²", "yaw": "px"}
 #: The figure shown small for each dive of a batch index (when the run has it).
 THUMBNAIL = "overall_perceptibility"
 #: Rows of the key-figure tables: (attribute of KeyFigures, label, number format).
@@ -125,10 +127,11 @@ def _flatten(prefix: str, value: Any) -> Iterable[tuple[str, Any]]:
         yield prefix, value
 
 
-def _figures_table(whole: KeyFigures, segments: Mapping[int, KeyFigures]) -> list[str]:
+def _figures_table(whole: KeyFigures, segments: Mapping[int, KeyFigures], unit: str) -> list[str]:
     head = "".join(f"<th>segment {k}</th>" for k in segments)
     lines = ["<table>", f"<tr><th></th><th>whole run</th>{head}</tr>"]
     for attr, label, fmt in _FIGURE_ROWS:
+        label = f"{label}, {unit}" if attr == "median_perceptibility" else label
         cells = "".join(f'<td class="n">{_number(getattr(f, attr), fmt)}</td>' for f in (whole, *segments.values()))
         lines.append(f"<tr><th>{_e(label)}</th>{cells}</tr>")
     lines.append("</table>")
@@ -167,7 +170,8 @@ def run_report_html(run: RunData) -> str:
     warnings = manifest.get("warnings") or []
     if warnings:
         body += ["<h2>Warnings</h2>", "<ul>", *(f'<li class="warn">{_e(w)}</li>' for w in warnings), "</ul>"]
-    body += ["<h2>Key figures</h2>", *_figures_table(run_figures(run), segment_figures(run))]
+    body += ["<h2>Key figures</h2>", *_figures_table(run_figures(run), segment_figures(run), _UNITS.get(
+        str((manifest.get("parameters") or {}).get("task")), "px^m"))]
     body.append("<h2>Overlay</h2>")
     overlay = run.path / OVERLAY_NAME
     if overlay.is_file():

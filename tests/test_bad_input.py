@@ -200,7 +200,7 @@ def test_disk_full_while_writing_tables(corpus, tmp_path, capfd):
 @pytest.mark.parametrize(
     ("args", "line"),
     [
-        ([], "pgv: usage error: Missing argument 'videos'. (see 'pgv analyze --help')"),
+        ([], "pgv: usage error: Missing argument 'VIDEO...'. (see 'pgv analyze --help')"),
         (["{clip}", "--stride", "0"], "pgv: error: stride must be >= 1, got 0"),
         (["{clip}", "--scales", "0.5,2"], "pgv: error: mask scale must be in (0, 1], got 2.0"),
     ],

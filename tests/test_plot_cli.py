@@ -30,7 +30,9 @@ def one_error_line(result, prefix="pgv: error:"):
 def test_plot_writes_every_figure_and_says_how_many(run_dir):
     result = runner.invoke(app, ["plot", str(run_dir)])
     assert result.exit_code == 0, result.stderr
-    assert result.stdout.strip() == f"{run_dir}: {N_FIGURES} figures in {run_dir / 'figures'}"
+    assert result.stdout == ""  # stdout: results only (--json); the summary is a message, on stderr
+    assert f"{run_dir}: {N_FIGURES} figures in {run_dir / 'figures'}, report {run_dir / 'report.html'}" in result.stderr
+    assert (run_dir / "report.html").is_file()
     assert len(list((run_dir / "figures").iterdir())) == N_FIGURES
 
 
@@ -97,8 +99,9 @@ def test_several_runs_are_all_tried_and_any_failure_exits_1(tmp_path, run_dir):
     bad = _no_manifest(tmp_path)
     result = runner.invoke(app, ["plot", str(bad), str(run_dir), "--segments", "1"])
     assert result.exit_code == 1
-    assert str(bad) in one_error_line(result)
-    assert result.stdout.strip() == f"{run_dir}: 7 figures in {run_dir / 'figures'}"
+    errors = [line for line in result.stderr.splitlines() if line.startswith("pgv: ")]
+    assert len(errors) == 1 and str(bad) in errors[0]
+    assert f"{run_dir}: 7 figures in {run_dir / 'figures'}" in result.stderr
 
 
 def test_json_reports_failed_runs_too(tmp_path):
