@@ -168,4 +168,4 @@ def test_bad_options_are_usage_errors(dive):
     run, truth, _ = dive
     assert "horizon" in one_error_line(runner.invoke(app, ["evaluate", str(run), str(truth), "--k", "0"]), code=2)
     line = one_error_line(runner.invoke(app, ["evaluate", str(run), str(truth), "--task", "spin"]), code=2)
-    assert "task must be one of" in line
+    assert "'--task'" in line and "'spin' is not one of 'rot2', 'yaw', 'full6'" in line  # a Choice option
