@@ -353,7 +353,8 @@ def test_command_line_mistakes_are_one_line_errors(first, tmp_path, dives):
     assert "would share the run folder" in one_error_line(batch(clash, "--out", out), 2)
     config = tmp_path / "pgv.toml"
     config.write_text('[batch]\njobs = "two"\n', encoding="utf-8")
-    assert "--jobs must be" in one_error_line(batch(archive, "--out", out, "--config", config), 2)
+    line = one_error_line(batch(archive, "--out", out, "--config", config), 2)
+    assert f"config file {config}" in line and 'jobs = "two" must be an integer' in line
     config.write_text("[batch]\nworkers = 2\n", encoding="utf-8")
     assert "unknown option(s) workers" in one_error_line(batch(archive, "--out", out, "--config", config), 2)
     assert not out.exists()

@@ -12,6 +12,7 @@ from urllib.parse import urlparse
 from urllib.request import url2pathname
 
 import cv2
+import numpy as np
 import pytest
 from typer.testing import CliRunner
 
@@ -51,20 +52,15 @@ def cut(video: Path, out: Path, frames: int) -> Path:
 
 @pytest.fixture(scope="module")
 def pages(tmp_path_factory):
-    """A run report (analyze --overlay, then plot) and a batch index (batch --plot over a short dive)."""
+    """``pgv batch --plot --overlay`` over a short dive: the batch's index and the dive's run report."""
     root = tmp_path_factory.mktemp("pages")
-    run = root / "run"
-    result = runner.invoke(app, ["analyze", str(SAMPLE), "-o", str(run), "--end", "45", "--overlay", "-q"])
-    assert result.exit_code == 0, result.output
-    result = runner.invoke(app, ["plot", str(run), "--segments", "1", "-q"])  # 7 figures: as many as needed
-    assert result.exit_code == 0, result.output
     archive = root / "archive"
     archive.mkdir()
     cut(SAMPLE, archive / "dive b & <c>.mp4", 24)  # a name that must be escaped and percent-encoded
     result = runner.invoke(app, ["batch", str(archive), "-o", str(root / "batch"), "--plot", "--overlay", "-j", "1",
                                  "-q"])
     assert result.exit_code == 0, result.output
-    return run / "report.html", root / "batch" / "index.html"
+    return root / "batch" / "dive b & <c>" / "report.html", root / "batch" / "index.html"
 
 
 @pytest.fixture(scope="module")
@@ -97,7 +93,7 @@ def test_the_run_report_loads_with_every_figure_and_a_playable_overlay(browser, 
     report, _ = pages
     page, errors = open_page(browser, report)
     shown = images(page)
-    assert len(shown) == 5 + 2  # Fig. 5-9 of segment 1, overall perceptibility, servo
+    assert len(shown) == 3 * 5 + 2  # Fig. 5-9 of each segment, overall perceptibility, servo
     assert all(width > 0 for _, width in shown), shown
     page.wait_for_function("document.getElementById('overlay').readyState >= 2", timeout=20_000)
     assert page.evaluate("document.getElementById('overlay').videoWidth") == 640
@@ -131,7 +127,7 @@ def test_an_mp4v_overlay_does_not_play_which_is_why_pgv_writes_h264(browser, tmp
 
     with VideoWriter(tmp_path / "old.mp4", 10.0, 64, 48) as writer:
         for i in range(10):
-            writer.write(cv2.merge([cv2.UMat(48, 64, cv2.CV_8U, i * 20).get()] * 3))
+            writer.write(np.full((48, 64, 3), 20 * i, np.uint8))
     page_path = tmp_path / "old.html"
     page_path.write_text('<!DOCTYPE html><video id="v" src="old.mp4" muted preload="auto"></video>')
     page, _ = open_page(browser, page_path)
