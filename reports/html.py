@@ -25,6 +25,7 @@ from urllib.parse import quote
 from pgv._version import __version__
 from pgv.atomic import write_text_atomic
 from pgv.errors import InputError
+from pgv.perceptibility.params import PERCEPTIBILITY_UNITS
 from pgv.reports.keyfigures import KeyFigures, run_figures, segment_figures
 from pgv.reports.layout import FIGURES_DIR, INDEX_NAME, OVERLAY_NAME, REPORT_NAME
 from pgv.reports.runfolder import RunData, load_run
@@ -43,8 +44,6 @@ figure img { max-width: 520px; border: 1px solid #dde; } figcaption { font-size:
 video { max-width: 100%; background: #000; } img.thumb { width: 160px; vertical-align: middle; }
 """
 
-#: The unit of the overall perceptibility ω per task space (ω = sqrt(det(JᵀJ)) has the unit px^m, m the task's size).
-_UNITS = {"rot2": "px²", "yaw": "px"}
 #: The figure shown small for each dive of a batch index (when the run has it).
 THUMBNAIL = "overall_perceptibility"
 #: Rows of the key-figure tables: (attribute of KeyFigures, label, number format).
@@ -170,7 +169,7 @@ def run_report_html(run: RunData) -> str:
     warnings = manifest.get("warnings") or []
     if warnings:
         body += ["<h2>Warnings</h2>", "<ul>", *(f'<li class="warn">{_e(w)}</li>' for w in warnings), "</ul>"]
-    body += ["<h2>Key figures</h2>", *_figures_table(run_figures(run), segment_figures(run), _UNITS.get(
+    body += ["<h2>Key figures</h2>", *_figures_table(run_figures(run), segment_figures(run), PERCEPTIBILITY_UNITS.get(
         str((manifest.get("parameters") or {}).get("task")), "px^m"))]
     body.append("<h2>Overlay</h2>")
     overlay = run.path / OVERLAY_NAME
