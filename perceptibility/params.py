@@ -299,7 +299,7 @@ TASK_COMPONENTS: Mapping[str, tuple[str, ...]] = MappingProxyType(
 TASKS: tuple[str, ...] = tuple(TASK_COMPONENTS)
 #: Unit of the perceptibility ω per task: the product of m singular values of J, so px^m (docs/design.md).
 PERCEPTIBILITY_UNITS: Mapping[str, str] = MappingProxyType(
-    {"rot2": "px^2", "yaw": "px", "full6": "px^6 per m^3 (mixed columns)"}
+    {"rot2": "px^2", "yaw": "px", "full6": "mixed (columns in px/m and px)"}
 )
 #: Names of the options that shape an analysis, as ``pgv analyze`` / ``pgv batch`` and config files spell them.
 ANALYSIS_OPTIONS = frozenset(
