@@ -83,6 +83,12 @@ class Schema:
         """Column names in file order."""
         return [c.name for c in self.columns]
 
+    def markdown(self) -> str:
+        """The table's columns as the README documents them: a Markdown table of column, unit and meaning."""
+        lines = ["| column | unit | meaning |", "|---|---|---|"]
+        lines += [f"| `{c.name}` | {c.unit} | {c.description} |" for c in self.columns]
+        return "\n".join(lines) + "\n"
+
     def frame_rows(self, result: FrameResult) -> list[list[str]]:
         """The formatted cells of the rows that frame ``result`` gives this table."""
         values = [c.value(result) for c in self.columns]  # type: ignore[misc]
@@ -177,8 +183,8 @@ OVERALL = Schema(
                lambda r: r.error_deg[0]),
         Column("error_y_deg", "deg", "servo error as an angle, atan(error_y_px / fy)", ".4f",
                lambda r: r.error_deg[1]),
-        Column("pitch_rate_cmd", "rad/s", "PD pitch-rate command; positive turns the camera down (towards +y)", ".6f",
-               _field("pitch_rate")),
+        Column("pitch_rate_cmd", "rad/s", "PD pitch-rate command (omega_x); positive turns the camera up (towards -y)",
+               ".6f", _field("pitch_rate")),
         Column("n_lost", "-", "FOAs lost by the tracker at this frame (no candidate within the gate)", "d",
                _field("n_lost")),
         Column("n_new", "-", "FOAs created at this frame (initialization or replacement)", "d", _field("n_new")),

@@ -51,3 +51,11 @@ def test_importing_pgv_costs_nothing():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
     assert pgv.__version__.count(".") >= 2
+
+
+def test_the_installed_metadata_carries_the_version_pgv_states():
+    from importlib.metadata import version
+
+    from pgv._version import DISTRIBUTION
+
+    assert version(DISTRIBUTION) == pgv.__version__

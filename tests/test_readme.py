@@ -1,4 +1,4 @@
-"""The README documents every CSV column (with its unit) and the two set-up commands."""
+"""The README documents every CSV column as its schema declares it (reports/tables.py), and the set-up commands."""
 
 from pathlib import Path
 
@@ -7,11 +7,10 @@ from pgv.reports.tables import SCHEMAS
 README = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
 
 
-def test_every_column_of_every_table_is_documented_with_its_unit():
+def test_every_table_is_documented_as_its_schema_declares_it():
     for schema in SCHEMAS:
         assert f"`{schema.file_name}`" in README
-        for column in schema.columns:
-            assert f"| `{column.name}` | {column.unit} |" in README, column.name
+        assert schema.markdown() in README, f"README's table of {schema.file_name} differs from reports/tables.py"
 
 
 def test_setup_commands_are_given():

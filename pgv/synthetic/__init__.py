@@ -1,9 +1,10 @@
 """Synthetic reef dives with ground truth (design §10): pure rendering, arrays in, arrays and dataclasses out.
 
 Read in the order a frame is made: geometry (pose -> homography, plane <-> pixel) -> trajectory (poses over the
-dive) -> noise (fractal fields) -> scene (the procedural reef and its target) -> texture (clipmap levels ->
-camera view) -> water (attenuation, backscatter, caustics) -> snow (marine snow) -> sensor (exposure, noise, tone)
--> render (the renderer and the dive simulator). Files (video, truth JSON) are written by ``reports``.
+dive) -> noise (fractal fields) -> scene (the procedural reef and its target) -> texture (clipmap levels -> camera
+view) -> water (attenuation, backscatter, caustics) -> snow (marine snow) -> sensor (exposure, noise, tone) ->
+render (the renderer and the dive simulator). Files: the truth file and the dive's video are written by
+:mod:`pgv.synthetic.truth`.
 """
 
 from pgv.synthetic.geometry import (

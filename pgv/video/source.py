@@ -46,7 +46,8 @@ if "OPENCV_LOG_LEVEL" not in os.environ:
 
 
 class VideoFrame(NamedTuple):
-    """One decoded frame: ``index`` (0-based, counting decoded frames), ``time_s`` and the BGR ``image``."""
+    """One decoded frame: ``index`` (0-based, counting the stream's frames, skipped corrupt ones too), ``time_s``
+    and the BGR ``image``."""
 
     index: int
     time_s: float
