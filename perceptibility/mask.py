@@ -99,7 +99,9 @@ class MaskSchedule:
         starts = [max(0, math.ceil((round(b * unit) - start) / stride)) for b in params.boundaries]
         if len(starts) != k:
             raise ValueError(f"{len(starts)} segment boundaries given for {k} mask scales")
-        starts[0] = 0
+        if starts[0] != 0:
+            raise ValueError(f"the first segment boundary ({params.boundaries[0]:g}) must be the first analyzed frame "
+                             f"({start}): the frames before it would be in no segment")
         if any(b >= a for a, b in zip(starts[1:], starts[:-1], strict=True)):
             raise ValueError(f"segment boundaries must increase (in analyzed frames), got {list(params.boundaries)}")
         if starts[-1] > n_frames - 1:

@@ -247,8 +247,10 @@ class MaskParams:
         if self.boundaries is not None:
             if len(self.boundaries) != len(self.scales):
                 raise ValueError(f"{len(self.boundaries)} segment boundaries given for {len(self.scales)} mask scales")
-            if any(b < 0 for b in self.boundaries):
+            if any(not math.isfinite(b) or b < 0 for b in self.boundaries):
                 raise ValueError(f"segment boundaries must be >= 0, got {list(self.boundaries)}")
+            if any(b >= a for a, b in zip(self.boundaries[1:], self.boundaries[:-1], strict=True)):
+                raise ValueError(f"segment boundaries must increase, got {list(self.boundaries)}")
 
 
 @dataclass(frozen=True)
@@ -374,6 +376,25 @@ class AnalysisParams:
             raise ValueError(f"start must be >= 0, got {self.start}")
         if self.end is not None and self.end <= self.start:
             raise ValueError(f"end ({self.end}) must be greater than start ({self.start})")
+        self._check_segments()
+
+    def _check_segments(self) -> None:
+        """What the mask schedule can tell before the video is opened: every analyzed frame in one segment, and none
+        empty. (:class:`pgv.perceptibility.mask.MaskSchedule` checks the rest against the video's length.)"""
+        bounds, k = self.mask.boundaries, len(self.mask.scales)
+        first = self.start / 1.0 if not self.mask.boundaries_in_seconds else (0.0 if self.start == 0 else math.inf)
+        if bounds is not None and bounds[0] > first:
+            unit = "s" if self.mask.boundaries_in_seconds else ""
+            raise ValueError(f"the first segment boundary ({bounds[0]:g}{unit}) must be the first analyzed frame "
+                             f"({self.start}): the frames before it would be in no segment")
+        if self.end is not None:
+            analyzed = -(-(self.end - self.start) // self.stride)
+            if analyzed < k:
+                raise ValueError(f"frames {self.start}-{self.end - 1} with stride {self.stride} give {analyzed} "
+                                 f"analyzed frame(s), fewer than the {k} segments")
+            if bounds is not None and not self.mask.boundaries_in_seconds and bounds[-1] >= self.end:
+                raise ValueError(f"segment boundary {bounds[-1]:g} is past the end of the analyzed range "
+                                 f"(--end {self.end})")
 
     @classmethod
     def from_options(cls, **options: Any) -> AnalysisParams:

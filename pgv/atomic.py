@@ -14,7 +14,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import IO
 
-__all__ = ["atomic_path", "atomic_write", "write_bytes_atomic", "write_text_atomic"]
+__all__ = ["atomic_path", "atomic_write", "temporary_beside", "write_bytes_atomic", "write_text_atomic"]
 
 
 def _read_umask() -> int:
@@ -26,6 +26,23 @@ def _read_umask() -> int:
 _UMASK = _read_umask()
 
 
+def temporary_beside(path: str | os.PathLike[str], suffix: str = "") -> tuple[int, Path]:
+    """Create a new hidden file beside ``path`` (``.NAME.XXXX.tmp<suffix>``): its descriptor and its path.
+
+    The name is unique to this call (``mkstemp``), so two processes writing the same file never share a temporary
+    file; the file gets the permissions a plain ``open`` would give it.
+    """
+    final = Path(path)
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{final.name}.", suffix=f".tmp{suffix}", dir=final.parent)
+    try:
+        os.fchmod(fd, 0o666 & ~_UMASK)  # mkstemp makes 0600
+    except OSError:
+        os.close(fd)
+        os.unlink(tmp_name)
+        raise
+    return fd, Path(tmp_name)
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike[str], suffix: str = "") -> Iterator[Path]:
     """Yield a temporary path beside ``path``; rename it onto ``path`` when the block succeeds.
@@ -35,10 +52,8 @@ def atomic_path(path: str | os.PathLike[str], suffix: str = "") -> Iterator[Path
     container from the extension.
     """
     final = Path(path)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{final.name}.", suffix=f".tmp{suffix}", dir=final.parent)
+    fd, tmp = temporary_beside(final, suffix)
     os.close(fd)
-    os.chmod(tmp_name, 0o666 & ~_UMASK)  # mkstemp makes 0600; give the file the usual permissions
-    tmp = Path(tmp_name)
     try:
         yield tmp
         os.replace(tmp, final)

@@ -23,7 +23,9 @@ from typing import Any
 import cv2
 
 from pgv import __version__
-from pgv.errors import InputError, Interrupted, PgvError
+from pgv.atomic import temporary_beside
+from pgv.errors import InputError, Interrupted, PgvError, UsageError
+from pgv.lock import hold_folder
 from pgv.perceptibility.camera import Camera
 from pgv.perceptibility.mask import MaskSchedule
 from pgv.perceptibility.params import AnalysisParams
@@ -45,6 +47,7 @@ from pgv.reports.tables import FOAS, OVERALL, REMOVED, SCHEMAS, SegmentTables, s
 from pgv.video.forked import DecodingProcessLost, ForkPrefetcher, fork_available
 from pgv.video.prefetch import Prefetcher
 from pgv.video.source import VideoSource
+from pgv.video.verify import verify_video
 
 __all__ = ["RunResult", "analyze_video", "camera_for", "default_run_dir"]
 
@@ -83,9 +86,7 @@ def camera_for(width: int, height: int, params: AnalysisParams) -> Camera:
 
 
 def _claim_run_dir(run_dir: Path, force: bool) -> None:
-    """Create ``run_dir``, refusing an existing run unless ``force`` (then its old outputs are removed)."""
-    if run_dir.exists() and not run_dir.is_dir():
-        raise InputError(f"output {run_dir} exists and is not a folder")
+    """Refuse an existing run in the (locked) ``run_dir`` unless ``force``, when its old outputs are removed."""
     manifest = run_dir / MANIFEST_NAME
     if manifest.exists() and not force:
         status = "unreadable"
@@ -99,9 +100,8 @@ def _claim_run_dir(run_dir: Path, force: bool) -> None:
                 if old.is_dir():
                     shutil.rmtree(old)
             (run_dir / OVERLAY_NAME).unlink(missing_ok=True)
-        run_dir.mkdir(parents=True, exist_ok=True)
-        probe = run_dir / ".pgv-write-test"
-        probe.write_bytes(b"")
+        fd, probe = temporary_beside(run_dir / ".pgv-write-test")
+        os.close(fd)
         probe.unlink()
     except OSError as exc:
         raise InputError(f"cannot write to output folder {run_dir}: {exc.strerror or exc}") from None
@@ -129,11 +129,12 @@ def _segments_record(
     out = []
     for seg in schedule.segments:
         first_t, last_t, n = times.get(seg.index, (float("nan"), float("nan"), 0))
+        empty = seg.last_frame < seg.first_frame  # a video with fewer analyzed frames than segments
         out.append(
             {
                 "index": seg.index,
-                "first_frame": params.start + seg.first_frame * params.stride,
-                "last_frame": params.start + seg.last_frame * params.stride,
+                "first_frame": None if empty else params.start + seg.first_frame * params.stride,
+                "last_frame": None if empty else params.start + seg.last_frame * params.stride,
                 "first_time_s": None if n == 0 else round(first_t, 6),
                 "last_time_s": None if n == 0 else round(last_t, 6),
                 "mask_scale_start": seg.scale_start,
@@ -144,15 +145,40 @@ def _segments_record(
     return out
 
 
-@contextlib.contextmanager
-def _segment_tables(run_dir: Path, schedule: MaskSchedule) -> Iterator[dict[int, SegmentTables]]:
-    tables = {s.index: SegmentTables(run_dir / segment_dir_name(s.index)) for s in schedule.segments}
-    try:
-        yield tables
-    except BaseException:
-        for t in tables.values():
+class _Outputs:
+    """The final outputs of a run in progress: its segments' tables and the overlay, and how to take them back.
+
+    :meth:`abort` leaves no output under a final name, whichever step the run had reached: the tables still being
+    written, closed and verified, or renamed into place, and the overlay once it is in place.
+    """
+
+    def __init__(self, run_dir: Path, schedule: MaskSchedule) -> None:
+        self.tables: dict[int, SegmentTables] = {}
+        self.overlay: Path | None = None
+        try:
+            for s in schedule.segments:
+                self.tables[s.index] = SegmentTables(run_dir / segment_dir_name(s.index))
+        except BaseException:
+            self.abort()
+            raise
+
+    def close(self) -> None:
+        """Flush, fsync, close and check every table (:meth:`SegmentTables.close`)."""
+        for t in self.tables.values():
+            t.close()
+
+    def commit(self) -> None:
+        """Rename every table onto its final name."""
+        for t in self.tables.values():
+            t.commit()
+
+    def abort(self) -> None:
+        """Remove every table, temporary or final, and the overlay."""
+        for t in self.tables.values():
             t.abort()
-        raise
+        if self.overlay is not None:
+            with contextlib.suppress(OSError):
+                self.overlay.unlink()
 
 
 class _RunRecord:
@@ -177,7 +203,14 @@ class _RunRecord:
         self.counts["removed_rows"] += removed_rows
 
     def finish(self, status: str, *, error: str | None = None, timings: dict[str, float] | None = None) -> float:
-        """Write the manifest with its final ``status``; returns the run's wall time in seconds."""
+        """Write the manifest with its final ``status``; returns the run's wall time in seconds.
+
+        Raises
+        ------
+        OSError
+            When the ``complete`` manifest cannot be written (the caller then takes the outputs back). A manifest
+            of a failure that cannot be written is given up: the one in place says ``running``, never complete.
+        """
         seconds = time.perf_counter() - self.t_start
         self.manifest.update(
             status=status,
@@ -190,11 +223,50 @@ class _RunRecord:
             self.manifest["error"] = error
         try:
             write_manifest(self.run_dir, self.manifest)
-        except OSError as exc:
-            # A failure is reported anyway, and the manifest left "running" does not claim the run complete.
+        except OSError:
             if status == STATUS_COMPLETE:
-                raise InputError(f"cannot write {self.run_dir / MANIFEST_NAME}: {exc.strerror or exc}") from None
+                raise
         return seconds
+
+
+def _failure(exc: BaseException, video: Path, run_dir: Path) -> tuple[str, str, BaseException]:
+    """A run's exception -> (manifest status, manifest error, the exception to raise)."""
+    if isinstance(exc, (KeyboardInterrupt, Interrupted)):
+        return STATUS_INTERRUPTED, "interrupted", Interrupted(f"{video}: interrupted; {run_dir} is marked interrupted")
+    if isinstance(exc, (PgvError, DecodingProcessLost)):  # analyze_video redoes a run whose decoding process was lost
+        return STATUS_FAILED, str(exc), exc
+    if isinstance(exc, OSError):  # the only files written here are the run folder's (a full disk, a lost mount)
+        return STATUS_FAILED, str(exc), InputError(f"cannot write to output folder {run_dir}: {exc.strerror or exc}")
+    return STATUS_FAILED, repr(exc), exc
+
+
+def _open_source(video: Path, params: AnalysisParams) -> tuple[VideoSource, int, MaskSchedule]:
+    """Open the video and make the mask schedule of its analyzed range: every check that needs no output folder.
+
+    Raises
+    ------
+    InputError
+        The video cannot be read or has no frame in the analyzed range.
+    UsageError
+        The parameters do not fit this video (segments past its end, fewer analyzed frames than segments).
+    """
+    try:
+        source = VideoSource(video, start=params.start, end=params.end, stride=params.stride)
+    except ValueError as exc:
+        raise InputError(f"{video}: {exc}") from None
+    expected = source.expected_frames or sum(1 for _ in source)  # a container without a frame count
+    if expected == 0:
+        raise InputError(f"{video}: no frame in the analyzed range (the video has {source.frame_count} frames)")
+    k = len(params.mask.scales)
+    in_range = (source.frame_count if params.end is None else min(params.end, source.frame_count)) - params.start
+    if expected < k <= in_range:  # the video has the frames, the stride skips them (a short video may have fewer)
+        raise UsageError(f"{video}: --stride {params.stride} leaves {expected} analyzed frame(s) of the {in_range} "
+                         f"in range, fewer than the {k} segments")
+    try:
+        schedule = MaskSchedule(expected, source.fps or 1.0, params.mask, start=params.start, stride=params.stride)
+    except ValueError as exc:
+        raise UsageError(f"{video}: {exc}") from None
+    return source, expected, schedule
 
 
 def analyze_video(
@@ -208,6 +280,12 @@ def analyze_video(
     prefetch: str = "auto",
 ) -> RunResult:
     """Run the whole method on ``video`` and write ``run_dir`` (design §8).
+
+    The video is opened and the parameters checked against it before anything is written; then the run folder is
+    locked (:func:`pgv.lock.hold_folder`: a second process writing it is refused) before the video is hashed. The
+    manifest says ``complete`` only once every table is closed, checked and in place and the overlay decodes into
+    as many frames as were written (:func:`pgv.video.verify.verify_video`); after any failure, no table or overlay
+    is left under its final name.
 
     If the decoding process is lost (it died, or stalled: :class:`pgv.video.forked.DecodingProcessLost`), the run is
     redone from the start with decoding in a thread, and the manifest's warnings say so.
@@ -237,25 +315,32 @@ def analyze_video(
     Raises
     ------
     InputError
-        The video cannot be read, or the run folder cannot be written.
+        The video cannot be read, the run folder cannot be written or is being written by another process, or an
+        output did not verify.
+    UsageError
+        The parameters do not fit the video (nothing is written then).
     Interrupted
         SIGINT/SIGTERM during the run (the manifest then says ``interrupted``).
     """
     if prefetch not in _PREFETCH:
         raise ValueError(f"prefetch must be one of {', '.join(_PREFETCH)}, got {prefetch!r}")
-    try:
-        return _analyze(video, run_dir, params, force=force, overlay=overlay, on_progress=on_progress,
-                        prefetch=prefetch, notes=[])
-    except DecodingProcessLost as exc:
-        note = f"{exc}; the run was redone with decoding in a thread"
-        return _analyze(video, run_dir, params, force=True, overlay=overlay, on_progress=on_progress,
-                        prefetch="thread", notes=[note])
+    source, expected, schedule = _open_source(video, params)
+    with hold_folder(run_dir):
+        opened = (source, expected, schedule)
+        try:
+            return _analyze(video, run_dir, params, opened, force=force, overlay=overlay, on_progress=on_progress,
+                            prefetch=prefetch, notes=[])
+        except DecodingProcessLost as exc:
+            note = f"{exc}; the run was redone with decoding in a thread"
+            return _analyze(video, run_dir, params, opened, force=True, overlay=overlay, on_progress=on_progress,
+                            prefetch="thread", notes=[note])
 
 
 def _analyze(
     video: Path,
     run_dir: Path,
     params: AnalysisParams,
+    opened: tuple[VideoSource, int, MaskSchedule],
     *,
     force: bool,
     overlay: bool,
@@ -263,30 +348,27 @@ def _analyze(
     prefetch: str,
     notes: list[str],
 ) -> RunResult:
-    """:func:`analyze_video` with one way of decoding ahead; ``notes`` go first in the manifest's warnings."""
-    try:
-        source = VideoSource(video, start=params.start, end=params.end, stride=params.stride)
-    except ValueError as exc:
-        raise InputError(f"{video}: {exc}") from None
-    expected = source.expected_frames or sum(1 for _ in source)  # a container without a frame count
-    if expected == 0:
-        raise InputError(f"{video}: no frame in the analyzed range (the video has {source.frame_count} frames)")
+    """:func:`analyze_video` in its locked run folder with one way of decoding ahead; ``notes`` go first in the
+    manifest's warnings."""
+    source, expected, schedule = opened
     _claim_run_dir(run_dir, force)
     camera = camera_for(source.width, source.height, params)
     try:
-        schedule = MaskSchedule(expected, source.fps or 1.0, params.mask, start=params.start, stride=params.stride)
-    except ValueError as exc:
-        raise InputError(f"{video}: {exc}") from None
-    record = _RunRecord(run_dir, {
-        "status": STATUS_RUNNING,
-        "pgv_version": __version__,
-        "input": _input_record(video, source),
-        "camera": camera.to_dict(),
-        "parameters": params.to_dict(),
-        "segments": _segments_record(schedule, {}, params),
-        "outputs": {"tables": [s.file_name for s in SCHEMAS], "overlay": overlay},
-    }, schedule, params)
-    write_manifest(run_dir, record.manifest)
+        record = _RunRecord(run_dir, {
+            "status": STATUS_RUNNING,
+            "pgv_version": __version__,
+            "input": _input_record(video, source),
+            "camera": camera.to_dict(),
+            "parameters": params.to_dict(),
+            "segments": _segments_record(schedule, {}, params),
+            "outputs": {"tables": [s.file_name for s in SCHEMAS], "overlay": overlay},
+        }, schedule, params)
+    except OSError as exc:
+        raise InputError(f"cannot read video {video}: {exc.strerror or exc}") from None
+    try:
+        write_manifest(run_dir, record.manifest)
+    except OSError as exc:
+        raise InputError(f"cannot write to output folder {run_dir}: {exc.strerror or exc}") from None
     analyzer = Analyzer(camera, params, schedule)
     if overlay and prefetch in ("auto", "process"):  # the overlay needs the full frames in this process
         prefetch = "thread"
@@ -294,10 +376,12 @@ def _analyze(
     unit = {"rot2": "px^2", "yaw": "px"}.get(params.task, "px^m")
     write_s = 0.0
     held = _HeldSignals()
+    outputs: _Outputs | None = None
     try:
         try:
+            outputs = _Outputs(run_dir, schedule)
+            tables = outputs.tables
             with (
-                _segment_tables(run_dir, schedule) as tables,
                 _maybe_overlay(run_dir, source, overlay) as ovl,
                 _opencv_threads(1 if isinstance(frames, ForkPrefetcher) else None),
             ):
@@ -319,37 +403,37 @@ def _analyze(
                         on_progress(record.counts["frames_analyzed"], expected)
                 if record.counts["frames_analyzed"] == 0:
                     raise InputError(f"{video}: no frame could be decoded")
-                held.hold()  # from the first rename on, the run completes (or fails) before a signal is acted on
-                for t in tables.values():
-                    t.commit()
-        except (KeyboardInterrupt, Interrupted) as exc:
-            record.finish(STATUS_INTERRUPTED, error="interrupted")
-            raise Interrupted(f"{video}: interrupted; {run_dir} is marked interrupted") from exc
-        except PgvError as exc:
-            record.finish(STATUS_FAILED, error=str(exc))
-            raise
-        except DecodingProcessLost as exc:  # analyze_video redoes the run in a thread
-            record.finish(STATUS_FAILED, error=str(exc))
-            raise
-        except OSError as exc:  # the only files written here are the run folder's (a full disk, a lost mount)
-            record.finish(STATUS_FAILED, error=str(exc))
-            raise InputError(f"cannot write to output folder {run_dir}: {exc.strerror or exc}") from None
-        except Exception as exc:
-            record.finish(STATUS_FAILED, error=repr(exc))
-            raise
-        record.manifest["prefetch"] = _take_prefetch_summary(frames, source, analyzer)
-        record.warnings.extend(notes)
-        record.warnings.extend(source.warnings())
-        record.warnings.extend(analyzer.warnings())
-        record.warnings.extend(
-            f"segment {seg.index} has no analyzed frame" for seg in schedule.segments if seg.index not in record.times
-        )
-        timings = {f"{k}_s": round(v, 4) for k, v in analyzer.timings.items()}
-        timings.update(decode_s=round(source.decode_s, 4), write_s=round(write_s, 4))
-        if isinstance(frames, (Prefetcher, ForkPrefetcher)):  # decoding ran ahead: what of it the analysis waited for
-            timings["decode_wait_s"] = round(frames.wait_s, 4)
-        record.manifest["input"].update(decode_failures=source.decode_failures, frames_decoded=source.frames_decoded)
-        seconds = record.finish(STATUS_COMPLETE, timings=timings)
+                outputs.close()  # every table flushed, synced, closed and its size checked
+            if ovl is not None:  # in place now: taken back by abort if anything fails from here on
+                outputs.overlay = run_dir / OVERLAY_NAME
+                verify_video(outputs.overlay, ovl.frames_written, width=source.width, height=source.height)
+            held.hold()  # from the first rename on, the run completes (or fails) before a signal is acted on
+            outputs.commit()
+            record.manifest["prefetch"] = _take_prefetch_summary(frames, source, analyzer)
+            record.warnings.extend(notes)
+            record.warnings.extend(source.warnings())
+            record.warnings.extend(analyzer.warnings())
+            record.warnings.extend(
+                f"segment {seg.index} has no analyzed frame"
+                for seg in schedule.segments
+                if seg.index not in record.times
+            )
+            timings = {f"{k}_s": round(v, 4) for k, v in analyzer.timings.items()}
+            timings.update(decode_s=round(source.decode_s, 4), write_s=round(write_s, 4))
+            if isinstance(frames, (Prefetcher, ForkPrefetcher)):  # decoding ran ahead: what the analysis waited for
+                timings["decode_wait_s"] = round(frames.wait_s, 4)
+            record.manifest["input"].update(
+                decode_failures=source.decode_failures, frames_decoded=source.frames_decoded
+            )
+            seconds = record.finish(STATUS_COMPLETE, timings=timings)
+        except BaseException as exc:
+            if outputs is not None:
+                outputs.abort()  # a run that is not complete keeps no table or overlay under its final name
+            status, error, raised = _failure(exc, video, run_dir)
+            record.finish(status, error=error)
+            if raised is exc:
+                raise
+            raise raised from None if isinstance(exc, OSError) else exc
     finally:
         held.release()
     if held.received is not None:  # Ctrl-C or SIGTERM while the files were being put in place

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import errno
 import math
 import os
 from collections.abc import Mapping, Sequence
@@ -21,6 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO
 
+from pgv.atomic import temporary_beside
 from pgv.reports.layout import segment_dir_name
 
 __all__ = [
@@ -160,6 +162,12 @@ def format_value(value: object, fmt: str) -> str:
 class SegmentTables:
     """Streams the three tables of one segment to temporary files; :meth:`commit` gives them their names.
 
+    Writing a run's tables takes three steps, so that a run is either complete with every table verified or has
+    no table under a final name: :meth:`write` streams rows to a temporary file per table (a name unique to this
+    process, ``.foas.csv.XXXX.tmp``); :meth:`close` flushes, fsyncs and closes them, reporting any error of those
+    calls (a full disk shows up there, not only in ``write``) and checking that each file holds every byte written;
+    :meth:`commit` renames them onto their final names. :meth:`abort` undoes whichever steps were done.
+
     Parameters
     ----------
     segment_dir : path
@@ -171,16 +179,23 @@ class SegmentTables:
         self.directory.mkdir(parents=True, exist_ok=True)
         self._files: dict[str, IO[str]] = {}
         self._writers: dict[str, object] = {}
+        self._tmp: dict[str, Path] = {}
+        self._sizes: dict[str, int] = {}
         self._committed: list[str] = []
         self.rows: dict[str, int] = {}
-        for schema in SCHEMAS:
-            tmp = self.directory / f".{schema.file_name}.tmp"
-            fh = open(tmp, "w", encoding="utf-8", newline="")
-            writer = csv.writer(fh, lineterminator="\r\n")
-            writer.writerow(schema.header)
-            self._files[schema.file_name] = fh
-            self._writers[schema.file_name] = writer
-            self.rows[schema.file_name] = 0
+        try:
+            for schema in SCHEMAS:
+                fd, tmp = temporary_beside(self.directory / schema.file_name)
+                self._tmp[schema.file_name] = tmp
+                fh = open(fd, "w", encoding="utf-8", newline="")
+                self._files[schema.file_name] = fh
+                writer = csv.writer(fh, lineterminator="\r\n")
+                writer.writerow(schema.header)
+                self._writers[schema.file_name] = writer
+                self.rows[schema.file_name] = 0
+        except BaseException:
+            self.abort()
+            raise
 
     def write(self, schema: Schema, rows: Sequence[Mapping[str, object]]) -> None:
         """Append rows (mappings from column name to value) to ``schema``'s table."""
@@ -190,30 +205,61 @@ class SegmentTables:
             writer.writerow([format_value(row[c.name], c.fmt) for c in cols])  # type: ignore[attr-defined]
         self.rows[schema.file_name] += len(rows)
 
-    def commit(self) -> None:
-        """Flush, fsync and rename every table onto its final name."""
+    def close(self) -> None:
+        """Flush, fsync and close every temporary table, and check its size on disk.
+
+        Raises
+        ------
+        OSError
+            From the flush, fsync or close (a full disk, a lost mount), or when a file on disk is shorter than
+            what was written to it.
+        """
         for name, fh in list(self._files.items()):
             fh.flush()
+            written = fh.tell()
             os.fsync(fh.fileno())
-            fh.close()
-            os.replace(self.directory / f".{name}.tmp", self.directory / name)
+            on_disk = os.fstat(fh.fileno()).st_size
             del self._files[name]
+            fh.close()
+            if on_disk != written:
+                raise OSError(errno.EIO, f"{name}: {on_disk} bytes on disk of {written} written")
+            self._sizes[name] = written
+
+    def commit(self) -> None:
+        """Close the tables if still open (:meth:`close`) and rename every table onto its final name.
+
+        Raises
+        ------
+        OSError
+            As :meth:`close`, or when a renamed table does not have the size written.
+        """
+        self.close()
+        for name, size in self._sizes.items():
+            final = self.directory / name
+            os.replace(self._tmp.pop(name), final)
             self._committed.append(name)
+            if final.stat().st_size != size:
+                raise OSError(errno.EIO, f"{final}: {final.stat().st_size} bytes of {size} written")
+        self._sizes.clear()
 
     def abort(self) -> None:
         """Delete the temporary files, and the tables already committed: nothing is left under a final name.
 
-        For a run that fails or is interrupted after some of its tables were renamed into place.
+        For a run that fails or is interrupted, also after some or all of its tables were renamed into place (the
+        final manifest could not be written).
         """
-        for name, fh in self._files.items():
+        for fh in self._files.values():
             with contextlib.suppress(OSError):  # closing flushes, which fails again on a full disk
                 fh.close()
+        for tmp in self._tmp.values():
             with contextlib.suppress(FileNotFoundError):
-                (self.directory / f".{name}.tmp").unlink()
+                tmp.unlink()
         for name in self._committed:
             with contextlib.suppress(FileNotFoundError):
                 (self.directory / name).unlink()
         self._files.clear()
+        self._tmp.clear()
+        self._sizes.clear()
         self._committed.clear()
 
 

@@ -178,15 +178,25 @@ def test_output_is_a_file(corpus, tmp_path, capfd):
 
 
 @pytest.mark.skipif(not Path("/dev/full").exists(), reason="needs /dev/full to simulate a full disk")
-def test_disk_full_while_writing_tables(corpus, tmp_path, capfd):
+def test_disk_full_while_writing_tables(corpus, tmp_path, capfd, monkeypatch):
     """A full disk when the last segment's tables are flushed: the run fails and no table is left under its name.
 
-    The fault is injected by pointing segment 3's temporary ``foas.csv`` at ``/dev/full``, where every write fails
-    with ENOSPC; by then segments 1 and 2 are committed, and must be removed again.
+    The fault is injected by making segment 3's temporary ``foas.csv`` a link to ``/dev/full``, where every write
+    fails with ENOSPC. (tests/test_faults_disk.py fills a real file system.)
     """
+    import pgv.reports.tables as tables
+
+    real = tables.temporary_beside
+
+    def full_for_segment_3(path: Path, suffix: str = "") -> tuple[int, Path]:
+        if path.parent.name != segment_dir_name(3) or path.name != "foas.csv":
+            return real(path, suffix)
+        link = path.parent / ".foas.csv.full.tmp"
+        link.symlink_to("/dev/full")
+        return os.open(link, os.O_WRONLY), link
+
+    monkeypatch.setattr(tables, "temporary_beside", full_for_segment_3)
     run = tmp_path / "run"
-    (run / segment_dir_name(3)).mkdir(parents=True)
-    (run / segment_dir_name(3) / ".foas.csv.tmp").symlink_to("/dev/full")
     code, err = analyze(capfd, corpus["clip"], "--out", run)
     assert (code, err) == (1, [f"pgv: error: cannot write to output folder {run}: No space left on device"])
     manifest = check_run_folder(run)

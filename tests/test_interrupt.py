@@ -79,7 +79,7 @@ def start_and_catch_mid_run(video: Path, run: Path, *flags: str) -> subprocess.P
             running = json.loads((run / MANIFEST_NAME).read_text(encoding="utf-8"))["status"] == STATUS_RUNNING
         except (OSError, ValueError):
             running = False
-        if running and any(p.stat().st_size > 0 for p in run.glob("segment_*/.foas.csv.tmp")):
+        if running and any(p.stat().st_size > 0 for p in run.glob("segment_*/.foas.csv.*.tmp")):
             return proc
         time.sleep(0.01)
     proc.kill()

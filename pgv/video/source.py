@@ -13,6 +13,7 @@ OpenCV build has) under a temporary name and renames it onto the final name only
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import struct
@@ -30,7 +31,7 @@ from numpy.typing import NDArray
 from pgv.atomic import atomic_path
 from pgv.errors import InputError
 
-__all__ = ["FOURCC", "VideoFrame", "VideoSource", "VideoWriter"]
+__all__ = ["FOURCC", "VideoFrame", "VideoSource", "VideoWriter", "opencv_name"]
 
 #: Codec of the videos pgv writes.
 FOURCC = "mp4v"
@@ -74,9 +75,44 @@ def _missing_bytes(path: Path) -> int:
     return max(0, pos - size)
 
 
+@contextlib.contextmanager
+def opencv_name(path: str | os.PathLike[str]) -> Iterator[str]:
+    """A name under which OpenCV can open the existing file ``path``, valid within the block.
+
+    OpenCV takes file names as UTF-8 text; a name that is not valid UTF-8 (``caf\\xe9.mp4`` from a Latin-1 file
+    system, held by Python as lone surrogates) crashes it. Such a file is opened here and passed as its descriptor's
+    name, ``/proc/self/fd/N``, which the decoder opens like any file.
+
+    Raises
+    ------
+    InputError
+        If the name is not UTF-8 and the file cannot be opened, or the system has no ``/proc/self/fd``.
+    """
+    name = os.fspath(path)
+    try:
+        name.encode("utf-8")
+    except UnicodeEncodeError:
+        pass
+    else:
+        yield name
+        return
+    shown = name.encode("utf-8", "surrogateescape").decode("utf-8", "backslashreplace")
+    if not os.path.isdir("/proc/self/fd"):
+        raise InputError(f"cannot open {shown}: its name is not valid UTF-8 (rename the file)")
+    try:
+        fd = os.open(name, os.O_RDONLY | getattr(os, "O_CLOEXEC", 0))
+    except OSError as exc:
+        raise InputError(f"cannot read video {shown}: {exc.strerror or exc}") from None
+    try:
+        yield f"/proc/self/fd/{fd}"
+    finally:
+        os.close(fd)
+
+
 def _open_capture(path: Path, threads: int | None = None) -> cv2.VideoCapture:
     options = [] if threads is None else [cv2.CAP_PROP_N_THREADS, int(threads)]
-    cap = cv2.VideoCapture(str(path), cv2.CAP_FFMPEG, options)
+    with opencv_name(path) as name:  # the decoder opens the file here and keeps it open
+        cap = cv2.VideoCapture(name, cv2.CAP_FFMPEG, options)
     if not cap.isOpened():
         cap.release()
         missing = _missing_bytes(path)
