@@ -21,6 +21,7 @@ from pgv.cli import options as o
 from pgv.cli.config import load_config, resolve
 from pgv.cli.progress import Progress
 from pgv.errors import Interrupted, UsageError
+from pgv.lock import hold_folder
 from pgv.reports.manifest import STATUS_FAILED, STATUS_INTERRUPTED
 
 if TYPE_CHECKING:
@@ -166,7 +167,7 @@ def batch(
     workers = _jobs(options.get("jobs"))
     scheduler = _scheduler(options.get("scheduler"))
     patterns = _patterns(options.get("pattern"))
-    with terminate_as_interrupt():
+    with hold_folder(out), terminate_as_interrupt():  # one batch per output folder, locked before it is read
         plan = plan_batch(archives or [], out, params, list_file=list_file, patterns=patterns, force=force,
                           overlay=bool(options.get("overlay")), plot=bool(options.get("plot")))
         if not quiet:
@@ -178,7 +179,7 @@ def batch(
                                on_frames=display.on_frames)
         finally:
             display.progress.close()
-    summary = write_summary(result)
+        summary = write_summary(result)
     if not quiet:
         typer.echo(_report(result, summary), err=True)
     if as_json:

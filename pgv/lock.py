@@ -53,10 +53,12 @@ def hold_folder(folder: str | os.PathLike[str], what: str = "output folder") -> 
     path = Path(folder)
     if path.exists() and not path.is_dir():
         raise InputError(f"output {path} exists and is not a folder")
+    created = [p for p in (path, *path.parents) if not p.exists()]
     try:
         path.mkdir(parents=True, exist_ok=True)
         fd = os.open(path / LOCK_NAME, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o666)
     except OSError as exc:
+        _take_back(path, created)
         raise InputError(f"cannot write to {what} {path}: {exc.strerror or exc}") from None
     try:
         if fcntl is not None:
@@ -69,5 +71,17 @@ def hold_folder(folder: str | os.PathLike[str], what: str = "output folder") -> 
                                  "wait for it to finish, or choose another folder") from None
         yield path
     finally:
+        _take_back(path, created)  # still locked: no other process can be writing there
         os.close(fd)  # releases the lock
+
+
+def _take_back(path: Path, created: list[Path]) -> None:
+    """Remove the folders made for the lock if nothing but the lock file was written in them."""
+    if not created:
+        return
+    with contextlib.suppress(OSError):
+        if [p.name for p in path.iterdir()] == [LOCK_NAME]:
+            (path / LOCK_NAME).unlink()
+        for folder in created:  # innermost first; stops at the first that is not empty
+            folder.rmdir()
 

@@ -18,6 +18,7 @@ FOA ids have the same colour in every figure and in the annotated frames (:func:
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import re
@@ -33,7 +34,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, Rectangle
 
-from pgv.atomic import atomic_path
+from pgv.atomic import temporary_beside
 from pgv.errors import InputError, UsageError
 from pgv.reports.annotate import (
     CENTRE_BGR,
@@ -48,6 +49,7 @@ from pgv.reports.annotate import (
 from pgv.reports.layout import FIGURE_FORMATS, FIGURES_DIR
 from pgv.reports.runfolder import RunData, SegmentData, load_run
 from pgv.reports.tables import FOAS, OVERALL, REMOVED, Schema
+from pgv.video.source import opencv_name
 
 __all__ = [
     "FIGURES_DIR",
@@ -199,7 +201,8 @@ def _video_frame(run: RunData, frame: int) -> tuple[np.ndarray | None, str]:
         return None, "video not found"
     if video.get("size_bytes") is not None and path.stat().st_size != int(video["size_bytes"]):
         return None, "video changed since the analysis"
-    capture = cv2.VideoCapture(str(path))
+    with opencv_name(path) as name:
+        capture = cv2.VideoCapture(name)
     try:
         capture.set(cv2.CAP_PROP_POS_FRAMES, frame)
         ok, image = capture.read()
@@ -522,12 +525,20 @@ _RUN_FIGURES: tuple[tuple[str, Callable[[RunData], Figure]], ...] = (
 )
 
 
-def _save(fig: Figure, path: Path, fmt: str) -> Path:
-    """Save atomically; SVGs carry no date so that re-plotting does not churn them."""
+def _render(fig: Figure, path: Path, fmt: str) -> Path:
+    """Save ``fig`` to a new temporary file beside ``path`` and close it; returns the temporary file's path.
+
+    SVGs carry no date so that re-plotting does not churn them.
+    """
     metadata = {"Date": None} if fmt == "svg" else None
-    with atomic_path(path, suffix=f".{fmt}") as tmp:
+    fd, tmp = temporary_beside(path, f".{fmt}")
+    os.close(fd)
+    try:
         fig.savefig(tmp, format=fmt, dpi=_DPI, metadata=metadata)
-    return path
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return tmp
 
 
 def plot_run(run_dir: str | os.PathLike[str], *, fmt: str = "png", segments: Sequence[int] | None = None) -> list[Path]:
@@ -563,14 +574,22 @@ def plot_run(run_dir: str | os.PathLike[str], *, fmt: str = "png", segments: Seq
         have = ", ".join(map(str, run.segments))
         raise UsageError(f"{run.path}: no segment {', '.join(map(str, absent))} (the run has segments {have})")
     out = run.path / FIGURES_DIR
+    todo: list[tuple[Callable[[], Figure], Path, str]] = []
+    for k in chosen:
+        todo.append((functools.partial(fig5_frame, run, k), out / f"fig5_frames_segment_{k}.png", "png"))
+        todo += [(functools.partial(build, run, k), out / f"{stem}_segment_{k}.{fmt}", fmt)
+                 for stem, build in _SEGMENT_FIGURES]
+    todo += [(functools.partial(build, run), out / f"{stem}.{fmt}", fmt) for stem, build in _RUN_FIGURES]
+    rendered: dict[Path, Path] = {}  # final name -> temporary file: every figure is drawn before any is put in place
     try:
         out.mkdir(exist_ok=True)
-        written = []
-        for k in chosen:
-            written.append(_save(fig5_frame(run, k), out / f"fig5_frames_segment_{k}.png", "png"))
-            for stem, build in _SEGMENT_FIGURES:
-                written.append(_save(build(run, k), out / f"{stem}_segment_{k}.{fmt}", fmt))
-        written += [_save(build(run), out / f"{stem}.{fmt}", fmt) for stem, build in _RUN_FIGURES]
+        for build, path, kind in todo:
+            rendered[path] = _render(build(), path, kind)
+        for path in list(rendered):
+            os.replace(rendered.pop(path), path)
     except OSError as exc:
         raise InputError(f"{out}: cannot write figures ({exc.strerror or exc})") from None
-    return written
+    finally:
+        for tmp in rendered.values():  # an error or an interruption (SIGINT, SIGTERM) leaves no temporary file
+            tmp.unlink(missing_ok=True)
+    return [path for _, path, _ in todo]

@@ -75,6 +75,9 @@ def read_manifest(run_dir: str | os.PathLike[str]) -> dict[str, Any]:
         raise InputError(f"{path}: unreadable manifest ({exc})") from None
     if not isinstance(manifest, dict) or manifest.get("status") not in _STATUSES or "segments" not in manifest:
         raise InputError(f"{path}: not a pgv manifest")
+    if manifest.get("format") != MANIFEST_FORMAT or isinstance(manifest.get("format"), bool):
+        raise InputError(f"{path}: format {manifest.get('format')!r} is not the manifest format this pgv reads "
+                         f"({MANIFEST_FORMAT}); written by pgv {manifest.get('pgv_version', '(unknown version)')}")
     return manifest
 
 

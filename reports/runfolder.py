@@ -7,15 +7,17 @@ frames (booleans as ``bool``, empty cells as NaN).
 
 from __future__ import annotations
 
+import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
 from pgv.errors import InputError
-from pgv.reports.manifest import require_complete
+from pgv.reports.manifest import MANIFEST_NAME, require_complete
 from pgv.reports.tables import FOAS, OVERALL, REMOVED, Schema, segment_dir_name
 
 __all__ = ["RunData", "SegmentData", "load_run"]
@@ -57,41 +59,113 @@ class RunData:
         return float(camera["cx"]), float(camera["cy"])
 
 
+def _number(manifest_path: Path, where: str, value: object, *, integer: bool = False, positive: bool = False,
+            optional: bool = False) -> None:
+    """Check one manifest field: a finite number (an integer if ``integer``, > 0 if ``positive``; None allowed if
+    ``optional``)."""
+    if value is None and optional:
+        return
+    if value is None:
+        raise InputError(f"{manifest_path}: {where} is missing")
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    ok = ok and (not integer or float(value).is_integer()) and (not positive or value > 0)
+    if not ok:
+        kind = "a positive " if positive else "a "
+        raise InputError(f"{manifest_path}: {where} must be {kind}{'integer' if integer else 'number'}, "
+                         f"got {value!r}")
+
+
+def _check_manifest(path: Path, manifest: dict[str, Any]) -> None:
+    """The manifest fields the readers of a run use, each of the right type; else one line naming the field."""
+    where = path / MANIFEST_NAME
+    for key in ("input", "camera"):
+        if not isinstance(manifest.get(key), dict):
+            raise InputError(f"{where}: {key} is missing or not an object")
+    video, camera = manifest["input"], manifest["camera"]
+    for key in ("width", "height"):
+        _number(where, f"input.{key}", video.get(key), integer=True, positive=True)
+    _number(where, "input.size_bytes", video.get("size_bytes"), integer=True, optional=True)
+    for key in ("name", "path"):
+        if not isinstance(video.get(key, ""), str):
+            raise InputError(f"{where}: input.{key} must be a string, got {video[key]!r}")
+    for key in ("cx", "cy"):
+        _number(where, f"camera.{key}", camera.get(key))
+    for key in ("fx", "fy"):
+        _number(where, f"camera.{key}", camera.get(key), positive=True, optional=True)
+    segments = manifest["segments"]
+    if not isinstance(segments, list) or not segments:
+        raise InputError(f"{where}: segments must be a non-empty list")
+    seen: set[int] = set()
+    for i, info in enumerate(segments):
+        if not isinstance(info, dict):
+            raise InputError(f"{where}: segments[{i}] is not an object")
+        _number(where, f"segments[{i}].index", info.get("index"), integer=True, positive=True)
+        if int(info["index"]) in seen:
+            raise InputError(f"{where}: segments[{i}].index {info['index']} appears twice")
+        seen.add(int(info["index"]))
+        for key in ("mask_scale_start", "mask_scale_end"):
+            _number(where, f"segments[{i}].{key}", info.get(key), positive=True)
+        for key in ("first_time_s", "last_time_s", "first_frame", "last_frame"):
+            _number(where, f"segments[{i}].{key}", info.get(key), optional=True)
+        _number(where, f"segments[{i}].frames", info.get("frames", 0), integer=True)
+
+
 def _read_table(path: Path, schema: Schema) -> pd.DataFrame:
+    """One table, every cell checked against its column's format (else one line naming the file, column and row)."""
     if not path.is_file():
         raise InputError(f"{path}: missing (the run folder is incomplete)")
     try:
-        table = pd.read_csv(path, dtype={"status": str}, keep_default_na=False, na_values=[""])
+        text = pd.read_csv(path, dtype=str, keep_default_na=False)
     except (OSError, UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
         raise InputError(f"{path}: unreadable table ({exc})") from None
-    missing = [c for c in schema.header if c not in table.columns]
+    missing = [c for c in schema.header if c not in text.columns]
     if missing:
         raise InputError(f"{path}: not a pgv {schema.file_name} (missing columns {', '.join(missing)})")
+    table = pd.DataFrame(index=text.index)
     for column in schema.columns:
+        cells = text[column.name]
+        if column.fmt == "s":
+            table[column.name] = cells.where(cells != "", np.nan)
+            continue
+        values = pd.to_numeric(cells.where(cells != "", None), errors="coerce").astype(float)
+        bad = (cells != "") & ~np.isfinite(values.to_numpy())
         if column.fmt == "b":
-            table[column.name] = table[column.name].astype(bool)
+            bad |= ~cells.isin(("0", "1"))
+        elif column.fmt == "d":
+            bad |= (cells == "") | (np.isfinite(values) & (values != np.round(values)))
+        if bad.any():
+            row = int(np.flatnonzero(bad.to_numpy())[0])
+            kind = {"b": "0 or 1", "d": "an integer"}.get(column.fmt, "a number or empty")
+            raise InputError(f"{path}: column {column.name}, row {row + 1}: {cells.iloc[row]!r} is not {kind}")
+        if column.fmt == "b":
+            table[column.name] = cells == "1"
+        elif column.fmt == "d":
+            table[column.name] = values.astype(np.int64)
+        else:
+            table[column.name] = values
     return table
 
 
 def load_run(run_dir: str | os.PathLike[str]) -> RunData:
     """Read a complete run folder.
 
+    Every field of the manifest the readers use and every cell of every table is checked first, so that a
+    tampered or damaged run folder is refused with one line naming the file and the field before anything is drawn
+    or measured.
+
     Raises
     ------
     InputError
-        If the folder is not a pgv run, is not complete, or a table is missing or not pgv's.
+        If the folder is not a pgv run, is not complete, a table is missing or not pgv's, or a field or cell does
+        not have its type.
     """
     path = Path(run_dir)
     manifest = require_complete(path)
-    for key in ("input", "camera"):
-        if not isinstance(manifest.get(key), dict):
-            raise InputError(f"{path}: not a pgv manifest (no {key!r})")
+    _check_manifest(path, manifest)
     segments = {}
     for info in manifest["segments"]:
         k = int(info["index"])
         folder = path / segment_dir_name(k)
         foas, overall, removed = (_read_table(folder / s.file_name, s) for s in (FOAS, OVERALL, REMOVED))
         segments[k] = SegmentData(k, info, foas, overall, removed)
-    if not segments:
-        raise InputError(f"{path}: the run has no segments")
     return RunData(path, manifest, segments)

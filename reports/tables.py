@@ -36,6 +36,7 @@ __all__ = [
     "SegmentTables",
     "format_value",
     "segment_dir_name",
+    "text_cell",
 ]
 
 
@@ -142,12 +143,33 @@ REMOVED = Schema(
 SCHEMAS: tuple[Schema, ...] = (FOAS, OVERALL, REMOVED)
 
 
+#: First characters that make a spreadsheet read a cell as a formula (=1+1, +cmd, -2+3, @SUM; tab and CR too).
+_FORMULA_STARTS = ("=", "+", "-", "@", "\t", "\r")
+
+
+def text_cell(text: str) -> str:
+    """A text cell as pgv writes it: valid UTF-8 and never read as a formula by a spreadsheet.
+
+    A name that is not valid UTF-8 (a Latin-1 ``caf\\xe9.mp4``, held by Python as lone surrogates) gets its bytes
+    written as ``\\xe9`` escapes; a cell that begins like a formula gets a leading ``'`` (the OWASP advice against
+    CSV injection), which spreadsheets show as text and hide.
+    """
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError:
+        try:
+            text = text.encode("utf-8", "surrogateescape").decode("utf-8", "backslashreplace")
+        except UnicodeEncodeError:  # surrogates that are not escaped bytes
+            text = text.encode("utf-8", "backslashreplace").decode("utf-8")
+    return "'" + text if text.startswith(_FORMULA_STARTS) else text
+
+
 def format_value(value: object, fmt: str) -> str:
     """Format one cell: ints, 0/1 booleans, strings, and floats with an empty field for NaN/None."""
     if value is None:
         return ""
     if fmt == "s":
-        return str(value)
+        return text_cell(str(value))
     if fmt == "b":
         return "1" if value else "0"
     if fmt == "d":

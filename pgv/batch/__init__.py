@@ -7,7 +7,13 @@ archive, without the extension: ``archive/2024/reefA/dive1.mp4`` -> ``DIR/2024/r
 file are relative to the list's folder, which plays the archive's part; an entry outside that folder keeps its whole
 path (``/mnt/cam/dive1.mp4`` -> ``DIR/mnt/cam/dive1/``). With several sources (archive folders and a list), each
 source's paths start with its folder's name (``DIR/archive/2024/reefA/dive1/``), so resume a batch with the same
-sources. Hidden files and folders, and the output folder itself, are never searched.
+sources. Hidden files and folders, the output folder itself and run folders (any folder holding a ``run.json``: its
+``overlay.mp4`` is pgv's output) are never searched, and a listed video inside a run folder is left out: pgv's own
+outputs are never inputs, even with the output folder inside the archive (``pgv batch A --out A``).
+
+Ownership. The output folder is locked for the whole batch (:func:`pgv.lock.hold_folder`), before any manifest is
+read or video hashed; a second batch on it is refused with one line and writes nothing. Each run folder is locked in
+turn by the worker that analyzes it.
 
 Resuming. A video is skipped when its run folder is complete and was made from the same file (size and SHA-256 in the
 manifest) with the same parameters (and has the overlay, if one is asked for). Anything else (no run, a failed,

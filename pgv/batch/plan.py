@@ -11,7 +11,7 @@ from pathlib import Path
 from pgv.batch import DEFAULT_PATTERNS, STATUS_SKIPPED
 from pgv.errors import InputError, UsageError
 from pgv.perceptibility.params import AnalysisParams
-from pgv.reports.manifest import STATUS_COMPLETE, file_sha256, read_manifest
+from pgv.reports.manifest import MANIFEST_NAME, STATUS_COMPLETE, file_sha256, read_manifest
 from pgv.run import RunResult
 
 __all__ = ["BatchPlan", "BatchVideo", "Job", "completed_run", "find_videos", "plan_batch"]
@@ -37,12 +37,19 @@ def _absolute(path: Path) -> Path:
 def _read_list(list_file: Path) -> list[Path]:
     """Absolute paths of a list file's entries: one per line, blank lines and ``#`` lines ignored."""
     try:
-        lines = list_file.read_text(encoding="utf-8").splitlines()
+        data = list_file.read_bytes()
     except FileNotFoundError:
         raise InputError(f"video list {list_file} does not exist") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"video list {list_file} cannot be read: {exc}") from None
-    entries = (line.strip() for line in lines)
+    except OSError as exc:
+        raise InputError(f"video list {list_file} cannot be read: {exc.strerror or exc}") from None
+    if data.startswith((b"\xff\xfe", b"\xfe\xff")):
+        raise InputError(f"video list {list_file} is UTF-16; save it as UTF-8 (one path per line)")
+    data = data.removeprefix(b"\xef\xbb\xbf")  # the byte-order mark some editors put first, not part of a name
+    if b"\0" in data:
+        raise InputError(f"video list {list_file} is not a text file (it holds NUL bytes)")
+    # Entries are file names, decoded as the file system decodes them: bytes that are not UTF-8 (a Latin-1 name)
+    # name the file that has those bytes.
+    entries = (os.fsdecode(line).strip() for line in data.splitlines())
     return [_absolute(list_file.parent / e) for e in entries if e and not e.startswith("#")]
 
 
@@ -56,6 +63,9 @@ def _search(archive: Path, patterns: Sequence[str], out: Path) -> list[Path]:
     out_real = os.path.realpath(out)
     found = []
     for folder, dirs, files in os.walk(archive):
+        if _is_run_folder(Path(folder)):  # pgv's own outputs (an overlay.mp4) are never inputs
+            dirs.clear()
+            continue
         dirs[:] = [d for d in dirs if not d.startswith(".") and os.path.realpath(os.path.join(folder, d)) != out_real]
         found += [
             Path(folder) / name
@@ -63,6 +73,11 @@ def _search(archive: Path, patterns: Sequence[str], out: Path) -> list[Path]:
             if not name.startswith(".") and any(fnmatch.fnmatchcase(name.lower(), p) for p in lowered)
         ]
     return sorted(found)
+
+
+def _is_run_folder(folder: Path) -> bool:
+    """Whether ``folder`` is a run folder (it holds a run manifest): what it holds is pgv's output, not a dive."""
+    return (folder / MANIFEST_NAME).is_file()
 
 
 def _relative(path: Path, root: Path) -> Path:
@@ -112,6 +127,8 @@ def find_videos(
     for root, paths in sources:
         prefix = Path(root.name) if len(sources) > 1 else Path()
         for path in paths:
+            if _is_run_folder(path.parent):  # a listed overlay.mp4 of a run: pgv's output, not a dive
+                continue
             rel = _relative(path, root)
             video = BatchVideo((prefix / rel).as_posix(), path, out / prefix / rel.with_suffix(""))
             key = os.path.realpath(path)

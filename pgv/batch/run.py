@@ -5,6 +5,7 @@ The layout of the output folder, resuming, isolation and interruption are descri
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import time
 from collections import Counter
@@ -15,9 +16,9 @@ from typing import Any
 from pgv.atomic import atomic_write
 from pgv.batch import STATUS_SKIPPED
 from pgv.batch.local import OnFrames, OnResult, run_local
-from pgv.batch.plan import BatchPlan
+from pgv.batch.plan import BatchPlan, BatchVideo
 from pgv.errors import InputError
-from pgv.reports.manifest import STATUS_COMPLETE, STATUS_FAILED, STATUS_INTERRUPTED
+from pgv.reports.manifest import STATUS_COMPLETE, STATUS_FAILED, STATUS_INTERRUPTED, read_manifest
 from pgv.reports.tables import BATCH_SUMMARY, format_value
 from pgv.run import RunResult
 
@@ -61,6 +62,23 @@ class BatchResult:
         ]
         return {"out": str(self.plan.out), "seconds": round(self.seconds, 3), "interrupted": self.interrupted,
                 "counts": self.counts, "videos": videos}
+
+
+def _unfinished(video: BatchVideo) -> RunResult:
+    """The record of a video whose outcome did not arrive before an interruption: what its run folder says.
+
+    A worker stopped just after its run completed (the ``complete`` manifest written, the message not yet sent)
+    leaves a complete run, recorded as such; anything else is interrupted. (A run folder redone by this batch lost
+    its old manifest when the worker claimed it, so a complete one is this batch's.)
+    """
+    with contextlib.suppress(InputError):
+        manifest = read_manifest(video.run_dir)
+        if manifest["status"] == STATUS_COMPLETE:
+            frames = manifest.get("counts", {}).get("frames_analyzed", 0)
+            return RunResult(str(video.path), str(video.run_dir), STATUS_COMPLETE, frames,
+                             warnings=manifest.get("warnings", []))
+    return RunResult(str(video.path), str(video.run_dir), STATUS_INTERRUPTED,
+                     error="not finished when the batch was interrupted")
 
 
 def write_summary(result: BatchResult) -> Path:
@@ -136,13 +154,9 @@ def run_batch(
         from pgv.batch.dask import run_dask  # imports Dask
 
         interrupted = run_dask(plan, scheduler, jobs, finish)
-    unfinished = "not finished when the batch was interrupted"
     return BatchResult(
         plan,
-        tuple(
-            results.get(i) or RunResult(str(v.path), str(v.run_dir), STATUS_INTERRUPTED, error=unfinished)
-            for i, v in enumerate(plan.videos)
-        ),
+        tuple(results.get(i) or _unfinished(v) for i, v in enumerate(plan.videos)),
         time.perf_counter() - start,
         interrupted,
     )
