@@ -214,13 +214,48 @@ def write_truth(path: str | os.PathLike[str], truth: DiveTruth) -> None:
         raise InputError(f"cannot write truth file {path}: {exc.strerror or exc}") from exc
 
 
+def _finite(path: Path, where: str, value: Any, shape: tuple[int, ...] | None = None, *, positive: bool = False,
+            integer: bool = False) -> NDArray[np.float64]:
+    """``value`` as a float array of ``shape`` (``(-1, 2)`` allowed), every element finite; else one line naming it."""
+    try:
+        if isinstance(value, bool) or (isinstance(value, list) and any(isinstance(v, bool) for v in value)):
+            raise TypeError
+        array = np.asarray(value, dtype=float)
+        if shape is not None:
+            array = array.reshape(shape)
+    except (TypeError, ValueError):
+        raise InputError(f"truth file {path}: {where} must be {_shape_text(shape)}, got {_short(value)}") from None
+    if not np.isfinite(array).all():
+        raise InputError(f"truth file {path}: {where} must be finite, got {_short(value)}")
+    if positive and not (array > 0).all():
+        raise InputError(f"truth file {path}: {where} must be positive, got {_short(value)}")
+    if integer and not (array == np.round(array)).all():
+        raise InputError(f"truth file {path}: {where} must be an integer, got {_short(value)}")
+    return array
+
+
+def _shape_text(shape: tuple[int, ...] | None) -> str:
+    if shape is None or shape == ():
+        return "a number"
+    return "a list of points [x, y]" if shape == (-1, 2) else f"numbers of shape {shape}"
+
+
+def _short(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
 def read_truth(path: str | os.PathLike[str]) -> DiveTruth:
     """Read a truth file written by :func:`write_truth`.
+
+    Every number is checked (finite; camera sizes, focal lengths and the frame rate positive), so a damaged or
+    hand-edited truth (a ``NaN`` in ``H``) is refused with one line naming the field rather than scored.
 
     Raises
     ------
     InputError
-        If the file is missing, not JSON, not a pgv truth file, or lacks a field.
+        If the file is missing, not JSON (or nested too deeply to read), not a pgv truth file, or lacks a field, or
+        a field has the wrong type or a value that is not finite.
     """
     path = Path(path)
     try:
@@ -228,37 +263,65 @@ def read_truth(path: str | os.PathLike[str]) -> DiveTruth:
     except FileNotFoundError:
         raise InputError(f"truth file not found: {path}") from None
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise InputError(f"cannot read truth file {path}: {exc}") from exc
+        raise InputError(f"cannot read truth file {path}: {exc}") from None
+    except RecursionError:
+        raise InputError(f"cannot read truth file {path}: JSON nested too deeply") from None
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
         raise InputError(f'{path} is not a pgv truth file (no "format": "{FORMAT}")')
     if doc.get("format_version") != FORMAT_VERSION:
         raise InputError(f"{path} has truth format version {doc.get('format_version')!r}; pgv reads {FORMAT_VERSION}")
+    where = ""
     try:
+        where = "camera"
         c = doc["camera"]
-        camera = Camera(
-            int(c["width"]), int(c["height"]), float(c["fx"]), float(c["fy"]), float(c["cx"]), float(c["cy"])
-        )
+        size = [int(_finite(path, f"camera.{k}", c[k], (), positive=True, integer=True)) for k in ("width", "height")]
+        focal = [float(_finite(path, f"camera.{k}", c[k], (), positive=True)) for k in ("fx", "fy", "hfov_deg")]
+        centre = [float(_finite(path, f"camera.{k}", c[k], ())) for k in ("cx", "cy")]
+        camera = Camera(size[0], size[1], focal[0], focal[1], centre[0], centre[1])
+        where = "frames"
         frames = doc["frames"]
+        if not isinstance(frames, list) or not all(isinstance(f, dict) for f in frames):
+            raise InputError(f"truth file {path}: frames must be a list of objects")
+
+        def column(name: str, shape: tuple[int, ...], **kw: bool) -> list[NDArray[np.float64]]:
+            nonlocal where
+            out = []
+            for i, f in enumerate(frames):
+                where = f"frames[{i}]"
+                out.append(_finite(path, f"frames[{i}].{name}", f[name], shape, **kw))
+            return out
+
+        where = "plane"
+        plane = _finite(path, "plane.target_polygon_m", doc["plane"]["target_polygon_m"], (-1, 2))
+        where = "fps"
+        fps = float(_finite(path, "fps", doc["fps"], (), positive=True))
+        where = "seed"
+        seed = int(_finite(path, "seed", doc["seed"], (), integer=True))
+        where = "parameters"
+        if not isinstance(doc["parameters"], dict):
+            raise InputError(f"truth file {path}: parameters must be an object")
         return DiveTruth(
             camera=camera,
-            hfov_deg=float(c["hfov_deg"]),
-            fps=float(doc["fps"]),
-            seed=int(doc["seed"]),
+            hfov_deg=focal[2],
+            fps=fps,
+            seed=seed,
             video=str(doc["video"]),
-            frame=np.array([f["frame"] for f in frames], dtype=np.int64),
-            time_s=np.array([f["time_s"] for f in frames], dtype=float),
-            position_m=np.array([f["position_m"] for f in frames], dtype=float).reshape(-1, 3),
-            yaw_deg=np.array([f["yaw_deg"] for f in frames], dtype=float),
-            pitch_deg=np.array([f["pitch_deg"] for f in frames], dtype=float),
-            roll_deg=np.array([f["roll_deg"] for f in frames], dtype=float),
-            H=np.array([f["H"] for f in frames], dtype=float).reshape(-1, 3, 3),
-            depth_at_centre_m=np.array([f["depth_at_centre_m"] for f in frames], dtype=float),
-            target_polygon_px=tuple(np.array(f["target_polygon_px"], dtype=float).reshape(-1, 2) for f in frames),
-            target_polygon_m=np.array(doc["plane"]["target_polygon_m"], dtype=float).reshape(-1, 2),
+            frame=np.array(column("frame", (), integer=True), dtype=np.int64).reshape(-1),
+            time_s=np.array(column("time_s", ()), dtype=float).reshape(-1),
+            position_m=np.array(column("position_m", (3,)), dtype=float).reshape(-1, 3),
+            yaw_deg=np.array(column("yaw_deg", ()), dtype=float).reshape(-1),
+            pitch_deg=np.array(column("pitch_deg", ()), dtype=float).reshape(-1),
+            roll_deg=np.array(column("roll_deg", ()), dtype=float).reshape(-1),
+            H=np.array(column("H", (3, 3)), dtype=float).reshape(-1, 3, 3),
+            depth_at_centre_m=np.array(column("depth_at_centre_m", ()), dtype=float).reshape(-1),
+            target_polygon_px=tuple(column("target_polygon_px", (-1, 2))),
+            target_polygon_m=plane,
             parameters=dict(doc["parameters"]),
         )
-    except (KeyError, TypeError, ValueError) as exc:
-        raise InputError(f"truth file {path} is malformed: {type(exc).__name__}: {exc}") from exc
+    except KeyError as exc:
+        raise InputError(f"truth file {path}: {where} has no field {exc.args[0]!r}") from None
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"truth file {path}: {where} is malformed ({exc})") from None
 
 
 def record_dive(

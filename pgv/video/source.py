@@ -150,9 +150,11 @@ class VideoSource:
     Notes
     -----
     Iteration opens a fresh decoder each time, so a source can be iterated more than once. ``time_s`` comes from
-    the stream's timestamps (``CAP_PROP_POS_MSEC``); a stream without usable timestamps falls back to
-    ``index / fps``. A read that fails before the container's frame count is reached is retried; failed reads
-    followed by a decoded frame were frames skipped, counted in :attr:`decode_failures`. After
+    the stream's timestamps (``CAP_PROP_POS_MSEC``) and always increases: a frame without a timestamp, or with one
+    not after the previous frame's (duplicated container timestamps), gets the previous frame's time plus the
+    frames between them at ``fps`` (1 frame/s when unknown; ``index / fps`` for a stream without any). A read that
+    fails before the container's frame count is reached is retried; failed reads followed by a decoded frame were
+    frames skipped, counted in :attr:`decode_failures`. After
     ``MAX_CONSECUTIVE_FAILURES`` failures in a row the stream counts as ended: a truncated file shows up as fewer
     frames decoded than the container reports, and in :meth:`warnings`. Indices count the frames of the stream, a
     skipped one included: the frames after it keep their numbers (``index ≈ time_s · fps`` at a constant rate).
@@ -243,7 +245,8 @@ class VideoSource:
             out.append(f"{self.path}: {self.decode_failures} frame(s) failed to decode and were skipped")
         if self._timestamp_fallbacks:
             out.append(
-                f"{self.path}: {self._timestamp_fallbacks} frame(s) had no usable timestamp; their time is index / fps"
+                f"{self.path}: {self._timestamp_fallbacks} frame(s) had no usable timestamp (missing, or not after the "
+                "previous frame's); their time steps on from the previous frame at the frame rate"
             )
         if self._reached_end and self.frame_count and self.frames_decoded != self.frame_count:
             out.append(f"{self.path}: the container reports {self.frame_count} frames, {self.frames_decoded} decoded")
@@ -267,7 +270,7 @@ class VideoSource:
         try:
             # ``index`` counts the frames of the stream: those decoded and those whose read failed before a later
             # frame decoded (skipped), so a skipped frame keeps its place and the frames after it their numbers.
-            failures, skipped, last_ms = 0, 0, -math.inf
+            failures, skipped, last_s, last_index = 0, 0, -math.inf, -1
             while self.end is None or self.frames_decoded + skipped < self.end:
                 t0 = time.perf_counter()
                 grabbed = cap.grab()
@@ -293,11 +296,14 @@ class VideoSource:
                 if not ok or image is None:
                     self.decode_failures += 1
                     continue
-                if math.isfinite(ms) and ms > last_ms and (ms > 0 or index == 0):
-                    time_s, last_ms = ms / 1000.0, ms
-                else:
-                    time_s = index / self.fps if self.fps else 0.0
+                time_s = ms / 1000.0
+                if not (math.isfinite(ms) and time_s > last_s and (ms > 0 or index == 0)):
+                    # no timestamp, or one not after the previous frame's (duplicated or reordered container
+                    # timestamps): step on from the previous frame at the frame rate, so time never goes back
+                    rate = self.fps or 1.0
+                    time_s = index / rate if last_index < 0 else last_s + (index - last_index) / rate
                     self._timestamp_fallbacks += 1
+                last_s, last_index = time_s, index
                 yield VideoFrame(index, time_s, image)
         finally:
             cap.release()
