@@ -35,7 +35,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, Rectangle
 
 from pgv.atomic import temporary_beside
-from pgv.errors import InputError, UsageError
+from pgv.errors import InputError, UsageError, printable
 from pgv.reports.annotate import (
     CENTRE_BGR,
     ERROR_BGR,
@@ -210,7 +210,7 @@ def _video_frame(run: RunData, frame: int) -> tuple[np.ndarray | None, str]:
         capture.release()
     if not ok or image is None or image.shape[1::-1] != run.image_size:
         return None, f"frame {frame} does not decode"
-    return image, f"frame from {path.name}"
+    return image, f"frame from {printable(path.name)}"
 
 
 def frame_annotation(run: RunData, k: int, frame: int) -> dict[str, Any]:

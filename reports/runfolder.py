@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from pgv.errors import InputError
+from pgv.errors import InputError, printable
 from pgv.reports.manifest import MANIFEST_NAME, require_complete
 from pgv.reports.tables import FOAS, OVERALL, REMOVED, Schema, segment_dir_name
 
@@ -44,8 +44,8 @@ class RunData:
 
     @property
     def video_name(self) -> str:
-        """File name of the analyzed video."""
-        return str(self.manifest["input"].get("name") or Path(self.manifest["input"]["path"]).name)
+        """File name of the analyzed video, printable (:func:`pgv.errors.printable`)."""
+        return printable(str(self.manifest["input"].get("name") or Path(self.manifest["input"]["path"]).name))
 
     @property
     def image_size(self) -> tuple[int, int]:

@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import IO
 
 from pgv.atomic import temporary_beside
+from pgv.errors import printable
 from pgv.reports.layout import segment_dir_name
 
 __all__ = [
@@ -148,19 +149,11 @@ _FORMULA_STARTS = ("=", "+", "-", "@", "\t", "\r")
 
 
 def text_cell(text: str) -> str:
-    """A text cell as pgv writes it: valid UTF-8 and never read as a formula by a spreadsheet.
-
-    A name that is not valid UTF-8 (a Latin-1 ``caf\\xe9.mp4``, held by Python as lone surrogates) gets its bytes
-    written as ``\\xe9`` escapes; a cell that begins like a formula gets a leading ``'`` (the OWASP advice against
-    CSV injection), which spreadsheets show as text and hide.
+    """A text cell as pgv writes it: valid UTF-8 (:func:`pgv.errors.printable`) and never read as a formula by a
+    spreadsheet: a cell that begins like one gets a leading ``'`` (the OWASP advice against CSV injection), which
+    spreadsheets show as text and hide.
     """
-    try:
-        text.encode("utf-8")
-    except UnicodeEncodeError:
-        try:
-            text = text.encode("utf-8", "surrogateescape").decode("utf-8", "backslashreplace")
-        except UnicodeEncodeError:  # surrogates that are not escaped bytes
-            text = text.encode("utf-8", "backslashreplace").decode("utf-8")
+    text = printable(text)
     return "'" + text if text.startswith(_FORMULA_STARTS) else text
 
 

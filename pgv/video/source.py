@@ -29,7 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pgv.atomic import atomic_path
-from pgv.errors import InputError
+from pgv.errors import InputError, printable
 
 __all__ = ["FOURCC", "VideoFrame", "VideoSource", "VideoWriter", "opencv_name"]
 
@@ -96,7 +96,7 @@ def opencv_name(path: str | os.PathLike[str]) -> Iterator[str]:
     else:
         yield name
         return
-    shown = name.encode("utf-8", "surrogateescape").decode("utf-8", "backslashreplace")
+    shown = printable(name)
     if not os.path.isdir("/proc/self/fd"):
         raise InputError(f"cannot open {shown}: its name is not valid UTF-8 (rename the file)")
     try:
