@@ -73,6 +73,8 @@ def read_manifest(run_dir: str | os.PathLike[str]) -> dict[str, Any]:
         manifest = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise InputError(f"{path}: unreadable manifest ({exc})") from None
+    except RecursionError:
+        raise InputError(f"{path}: unreadable manifest (JSON nested too deeply)") from None
     if not isinstance(manifest, dict) or manifest.get("status") not in _STATUSES or "segments" not in manifest:
         raise InputError(f"{path}: not a pgv manifest")
     if manifest.get("format") != MANIFEST_FORMAT or isinstance(manifest.get("format"), bool):
