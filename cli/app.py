@@ -84,6 +84,8 @@ class PgvGroup(TyperGroup):
                 traceback.print_exc()
             _fail(f"internal error: {type(exc).__name__}: {exc} (set PGV_DEBUG=1 for details)", 1)
         code = rv if isinstance(rv, int) else 0
+        if code == 130:  # typer turns a KeyboardInterrupt in a command (Ctrl-C, SIGTERM) into 130, silently
+            _fail("interrupted", 130)
         if standalone_mode:
             sys.exit(code)
         return code

@@ -105,7 +105,7 @@ class MaskSchedule:
         if any(b >= a for a, b in zip(starts[1:], starts[:-1], strict=True)):
             raise ValueError(f"segment boundaries must increase (in analyzed frames), got {list(params.boundaries)}")
         if starts[-1] > n_frames - 1:
-            raise ValueError(f"segment boundary {params.boundaries[-1]} is past the end of the analyzed range")
+            raise ValueError(f"segment boundary {params.boundaries[-1]:g} is past the end of the analyzed range")
         return starts
 
     def _scale_range(self, i: int, start: int, end: int, scales: Sequence[float]) -> tuple[float, float]:
