@@ -20,6 +20,7 @@ import typer
 from typer.core import TyperGroup
 
 from pgv.errors import PgvError
+from pgv.signals import terminate_as_interrupt
 
 #: The commands, in the order ``pgv --help`` lists them: name -> (module under pgv.cli, its line in the listing).
 #: Each module defines a function of the command's name.
@@ -66,7 +67,8 @@ class PgvGroup(TyperGroup):
 
     def main(self, *args: Any, standalone_mode: bool = True, **kwargs: Any) -> Any:
         try:
-            rv = super().main(*args, standalone_mode=False, **kwargs)
+            with terminate_as_interrupt():  # SIGTERM unwinds every command like Ctrl-C: temporary files removed
+                rv = super().main(*args, standalone_mode=False, **kwargs)
         except _click.NoArgsIsHelpError as exc:
             typer.echo(exc.ctx.get_help() if exc.ctx else str(exc), err=True)
             sys.exit(2)

@@ -10,7 +10,6 @@ import typer
 
 from pgv.errors import InputError, UsageError
 from pgv.reports.layout import FIGURE_FORMATS, FIGURES_DIR
-from pgv.signals import terminate_as_interrupt
 
 __all__ = ["parse_segments", "plot"]
 
@@ -57,8 +56,7 @@ def plot(
     summary: list[dict[str, Any]] = []
     for run in runs:
         try:
-            with terminate_as_interrupt():  # SIGTERM unwinds like Ctrl-C: no temporary figure left, exit 130
-                written = plot_run(run, fmt=fmt, segments=chosen)
+            written = plot_run(run, fmt=fmt, segments=chosen)
         except InputError as exc:
             if len(runs) == 1 and not as_json:
                 raise
