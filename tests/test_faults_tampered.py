@@ -138,6 +138,9 @@ TRUTHS = {
     "negative-fps": (_set(-10, "fps"), "fps must be positive"),
     "nan-camera": (_set(float("nan"), "camera", "fx"), "camera.fx must be finite"),
     "fractional-width": (_set(160.5, "camera", "width"), "camera.width must be an integer"),
+    "polygon-far-outside-the-image": (_set([[0, 0], [1e300, 0], [0, 1e300]], "frames", 1, "target_polygon_px"),
+                                      "frames[1].target_polygon_px has the vertex (1e+300, 0) outside the 160x120 "
+                                      "image it is clipped to"),
     "polygon-of-strings": (_set([["a", "b"]], "frames", 1, "target_polygon_px"),
                            "frames[1].target_polygon_px must be a list of points [x, y]"),
 }

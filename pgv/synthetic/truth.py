@@ -214,6 +214,10 @@ def write_truth(path: str | os.PathLike[str], truth: DiveTruth) -> None:
         raise InputError(f"cannot write truth file {path}: {exc.strerror or exc}") from exc
 
 
+#: Slack on the image rectangle for a target polygon read back, pixels (the file rounds them to 1e-4 px).
+_POLYGON_TOLERANCE_PX = 1e-3
+
+
 def _finite(path: Path, where: str, value: Any, shape: tuple[int, ...] | None = None, *, positive: bool = False,
             integer: bool = False) -> NDArray[np.float64]:
     """``value`` as a float array of ``shape`` (``(-1, 2)`` allowed), every element finite; else one line naming it."""
@@ -291,6 +295,14 @@ def read_truth(path: str | os.PathLike[str]) -> DiveTruth:
                 out.append(_finite(path, f"frames[{i}].{name}", f[name], shape, **kw))
             return out
 
+        polygons = column("target_polygon_px", (-1, 2))
+        lo, hi = -0.5 - _POLYGON_TOLERANCE_PX, np.array(size) - 0.5 + _POLYGON_TOLERANCE_PX
+        for i, polygon in enumerate(polygons):  # clipped to the image when written (pgv.synthetic.geometry)
+            outside = ((polygon < lo) | (polygon > hi)).any(axis=1)
+            if outside.any():
+                x, y = polygon[np.flatnonzero(outside)[0]]
+                raise InputError(f"truth file {path}: frames[{i}].target_polygon_px has the vertex ({x:.6g}, {y:.6g}) "
+                                 f"outside the {size[0]}x{size[1]} image it is clipped to")
         where = "plane"
         plane = _finite(path, "plane.target_polygon_m", doc["plane"]["target_polygon_m"], (-1, 2))
         where = "fps"
@@ -314,7 +326,7 @@ def read_truth(path: str | os.PathLike[str]) -> DiveTruth:
             roll_deg=np.array(column("roll_deg", ()), dtype=float).reshape(-1),
             H=np.array(column("H", (3, 3)), dtype=float).reshape(-1, 3, 3),
             depth_at_centre_m=np.array(column("depth_at_centre_m", ()), dtype=float).reshape(-1),
-            target_polygon_px=tuple(column("target_polygon_px", (-1, 2))),
+            target_polygon_px=tuple(polygons),
             target_polygon_m=plane,
             parameters=dict(doc["parameters"]),
         )
