@@ -45,7 +45,7 @@ def summary_rows(out: Path) -> list[dict[str, str]]:
 def test_a_name_that_is_not_utf8_is_analyzed_and_plotted(clip, tmp_path):
     """Was a segfault (exit 139, nothing on stderr): OpenCV given a name with lone surrogates."""
     video = copy(clip, tmp_path / LATIN1)
-    run = tmp_path / "run"
+    run = tmp_path / os.fsdecode(b"r\xe9sultat")  # the overlay's folder too: the encoder opens it by name
     done = subprocess.run([sys.executable, "-m", "pgv", "analyze", str(video), "--out", str(run), "--quiet",
                            "--overlay"], capture_output=True, text=True, timeout=120, check=False)
     assert (done.returncode, done.stderr) == (0, "")

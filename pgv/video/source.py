@@ -17,6 +17,7 @@ import contextlib
 import math
 import os
 import struct
+import tempfile
 import time
 from collections.abc import Iterator
 from contextlib import ExitStack
@@ -77,16 +78,18 @@ def _missing_bytes(path: Path) -> int:
 
 @contextlib.contextmanager
 def opencv_name(path: str | os.PathLike[str]) -> Iterator[str]:
-    """A name under which OpenCV can open the existing file ``path``, valid within the block.
+    """A name under which OpenCV can open the existing file ``path``, to read or to write it, within the block.
 
     OpenCV takes file names as UTF-8 text; a name that is not valid UTF-8 (``caf\\xe9.mp4`` from a Latin-1 file
-    system, held by Python as lone surrogates) crashes it. Such a file is opened here and passed as its descriptor's
-    name, ``/proc/self/fd/N``, which the decoder opens like any file.
+    system, held by Python as lone surrogates), in the file's own name or in a folder's, crashes it. Such a file is
+    passed as a symbolic link with an ASCII name and the same extension (FFmpeg picks a container by it), in a
+    private temporary folder removed after the block; the decoder or encoder opens the file during the block and
+    keeps it open.
 
     Raises
     ------
     InputError
-        If the name is not UTF-8 and the file cannot be opened, or the system has no ``/proc/self/fd``.
+        If the name is not UTF-8 and the link cannot be made.
     """
     name = os.fspath(path)
     try:
@@ -96,17 +99,14 @@ def opencv_name(path: str | os.PathLike[str]) -> Iterator[str]:
     else:
         yield name
         return
-    shown = printable(name)
-    if not os.path.isdir("/proc/self/fd"):
-        raise InputError(f"cannot open {shown}: its name is not valid UTF-8 (rename the file)")
-    try:
-        fd = os.open(name, os.O_RDONLY | getattr(os, "O_CLOEXEC", 0))
-    except OSError as exc:
-        raise InputError(f"cannot read video {shown}: {exc.strerror or exc}") from None
-    try:
-        yield f"/proc/self/fd/{fd}"
-    finally:
-        os.close(fd)
+    with tempfile.TemporaryDirectory(prefix="pgv-name-") as folder:
+        link = os.path.join(folder, "file" + printable(Path(name).suffix))
+        try:
+            os.symlink(os.path.abspath(name), link)
+        except OSError as exc:
+            raise InputError(f"cannot open {printable(name)}: its name is not valid UTF-8 and no link to it could "
+                             f"be made ({exc.strerror or exc})") from None
+        yield link
 
 
 def _open_capture(path: Path, threads: int | None = None) -> cv2.VideoCapture:
@@ -345,7 +345,8 @@ class VideoWriter:
             raise InputError(f"cannot write {self.path}: {exc.strerror or exc}") from exc
         self._tmp = tmp
         fourcc = cv2.VideoWriter_fourcc(*FOURCC)
-        writer = cv2.VideoWriter(str(tmp), cv2.CAP_FFMPEG, fourcc, self.fps, (self.width, self.height))
+        with opencv_name(tmp) as name:
+            writer = cv2.VideoWriter(name, cv2.CAP_FFMPEG, fourcc, self.fps, (self.width, self.height))
         if not writer.isOpened():
             self._stack.close()
             raise InputError(f"cannot write {self.path}: the {FOURCC} video encoder did not open")
