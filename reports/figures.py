@@ -36,6 +36,7 @@ from matplotlib.patches import Patch, Rectangle
 
 from pgv.atomic import temporary_beside
 from pgv.errors import InputError, UsageError, printable
+from pgv.lock import hold_folder
 from pgv.reports.annotate import (
     CENTRE_BGR,
     ERROR_BGR,
@@ -561,12 +562,21 @@ def plot_run(run_dir: str | os.PathLike[str], *, fmt: str = "png", segments: Seq
     Raises
     ------
     InputError
-        If the folder is not a complete pgv run or the figures folder cannot be written.
+        If the folder is not a complete pgv run (every field and cell is checked before anything is drawn), is
+        being written by another process, or the figures folder cannot be written. Every figure is drawn to a
+        temporary file before any is renamed into place: an error or an interruption leaves the figures as they were.
     UsageError
         If a requested segment is not in the run.
     """
     if fmt not in FIGURE_FORMATS:
         raise ValueError(f"fmt must be one of {FIGURE_FORMATS}, got {fmt!r}")
+    if not Path(run_dir).is_dir():
+        load_run(run_dir)  # says why
+    with hold_folder(run_dir):  # no analysis redoing the run (nor another plot) while its figures are drawn
+        return _plot_run(run_dir, fmt, segments)
+
+
+def _plot_run(run_dir: str | os.PathLike[str], fmt: str, segments: Sequence[int] | None) -> list[Path]:
     run = load_run(run_dir)
     chosen = list(run.segments) if segments is None else list(segments)
     absent = [k for k in chosen if k not in run.segments]

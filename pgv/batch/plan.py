@@ -11,6 +11,7 @@ from pathlib import Path
 from pgv.batch import DEFAULT_PATTERNS, STATUS_SKIPPED
 from pgv.errors import InputError, UsageError
 from pgv.perceptibility.params import AnalysisParams
+from pgv.reports.layout import OVERLAY_NAME, segment_dir_name
 from pgv.reports.manifest import MANIFEST_NAME, STATUS_COMPLETE, file_sha256, read_manifest
 from pgv.run import RunResult
 
@@ -151,10 +152,10 @@ def completed_run(video: BatchVideo, params: AnalysisParams, *, overlay: bool = 
     """The ``skipped`` record of a video whose run folder is already complete for this file and these parameters.
 
     Returns ``None`` when the video needs analyzing: no readable manifest, a status other than ``complete``,
-    another input, other parameters, or no overlay when ``overlay`` is asked for. The input is the same when its
-    size is the recorded one and so is its modification time (as ``make`` and ``rsync`` judge); a file whose time
-    differs (a copy, a ``touch``) is hashed and compared with the recorded SHA-256. So a rerun over an archive
-    reads no video it has analyzed, instead of hashing terabytes.
+    another input, other parameters, no overlay when ``overlay`` is asked for, or a table or the overlay missing.
+    The input is the same when its size is the recorded one and so is its modification time (as ``make`` and
+    ``rsync`` judge); a file whose time differs (a copy, a ``touch``) is hashed and compared with the recorded
+    SHA-256. So a rerun over an archive reads no video it has analyzed, instead of hashing terabytes.
     """
     try:
         manifest = read_manifest(video.run_dir)
@@ -175,8 +176,23 @@ def completed_run(video: BatchVideo, params: AnalysisParams, *, overlay: bool = 
             return None
     except OSError:
         return None
+    if not _outputs_in_place(video.run_dir, manifest, overlay=overlay):
+        return None
     frames = manifest.get("counts", {}).get("frames_analyzed", 0)
     return RunResult(str(video.path), str(video.run_dir), STATUS_SKIPPED, frames, warnings=manifest.get("warnings", []))
+
+
+def _outputs_in_place(run_dir: Path, manifest: Mapping[str, object], *, overlay: bool) -> bool:
+    """Whether the files a complete manifest promises are there (a table or an overlay deleted since is redone)."""
+    try:
+        segments = [int(s["index"]) for s in manifest["segments"]]  # type: ignore[attr-defined, index]
+        tables = list(manifest.get("outputs", {}).get("tables", []))  # type: ignore[attr-defined]
+    except (KeyError, TypeError, ValueError):
+        return False
+    files = [run_dir / segment_dir_name(k) / t for k in segments for t in tables]
+    if overlay:
+        files.append(run_dir / OVERLAY_NAME)
+    return bool(files) and all(f.is_file() for f in files)
 
 
 @dataclass(frozen=True)

@@ -54,6 +54,7 @@ from pgv.synthetic import (
     project_plane_points,
 )
 from pgv.video.source import VideoWriter
+from pgv.video.verify import verify_video
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "DiveTruth", "read_truth", "record_dive", "truth_path_for", "write_truth"]
 
@@ -346,7 +347,8 @@ def record_dive(
 ) -> DiveTruth:
     """Render a simulated dive into ``video`` (mp4) and its truth into :func:`truth_path_for` ``(video)``.
 
-    The video is complete under its name before the truth file is written, so a truth file always has its video.
+    The video is complete under its name, and decodes into every frame written, before the truth file is written, so
+    a truth file always has its whole video.
 
     Parameters
     ----------
@@ -380,6 +382,11 @@ def record_dive(
             truths.append(rendered.truth)
             if progress is not None:
                 progress(done)
+    try:  # the encoder does not report its write errors (a full disk): a video without its truth, or none
+        verify_video(video, writer.frames_written, width=cam.width, height=cam.height)
+    except InputError:
+        video.unlink(missing_ok=True)
+        raise
     truth = DiveTruth.from_frames(
         truths,
         camera=cam,
