@@ -200,3 +200,41 @@ def test_verify_video_refuses_what_is_not_the_video_written(clip, tmp_path):
         verify_video(empty, 24)
     with pytest.raises(InputError, match="was not written"):
         verify_video(tmp_path / "missing.mp4", 24)
+
+
+def test_a_simulated_dive_whose_video_lost_frames_has_no_truth(tmp_path, monkeypatch):
+    """The same silent encoder on ``pgv simulate``: no video and no truth, rather than a truth for a short video."""
+    from dives import make_dive
+
+    from pgv.synthetic.truth import truth_path_for
+    from pgv.video import source
+
+    real = source.VideoWriter.write
+
+    def drop_the_last(self, image):
+        if self.frames_written == 9:
+            self.frames_written += 1
+            return
+        real(self, image)
+
+    monkeypatch.setattr(source.VideoWriter, "write", drop_the_last)
+    with pytest.raises(InputError, match="9 frames decode of 10 written"):
+        make_dive(tmp_path, seed=1, duration_s=1.0, width=160, height=96, fps=10.0)
+    assert not list(tmp_path.iterdir())
+    assert not truth_path_for(tmp_path / "x.mp4").exists()
+
+
+def test_batch_redoes_a_complete_run_whose_overlay_is_gone(clip, tmp_path):
+    """``outputs.overlay: true`` with no ``overlay.mp4`` (deleted, or lost): analyzed again, not skipped forever."""
+    archive = tmp_path / "A"
+    archive.mkdir()
+    (archive / "dive1.mp4").write_bytes(clip.read_bytes())
+    out = tmp_path / "out"
+    args = ["batch", str(archive), "--out", str(out), "--overlay", "--jobs", "1", "--quiet", "--json"]
+    assert runner.invoke(app, args).exit_code == 0
+    (out / "dive1" / OVERLAY_NAME).unlink()
+    result = runner.invoke(app, args)
+    assert result.exit_code == 0, result.stderr
+    assert '"status": "complete"' in result.stdout and '"status": "skipped"' not in result.stdout
+    verify_video(out / "dive1" / OVERLAY_NAME, read_manifest(out / "dive1")["counts"]["frames_analyzed"])
+    assert '"status": "skipped"' in runner.invoke(app, args).stdout

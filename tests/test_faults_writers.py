@@ -201,3 +201,15 @@ def test_a_lock_that_wrote_nothing_leaves_no_folder(tmp_path):
     with hold_folder(tmp_path / "kept"):
         pass
     assert sorted(p.name for p in (tmp_path / "kept").iterdir()) == [LOCK_NAME]  # not made by the lock: kept
+
+
+def test_plot_is_refused_while_a_run_folder_is_written(tmp_path):
+    """``pgv plot`` writes into the run folder too: refused while another process holds it."""
+    from run_fixture import FixtureSpec, build_run
+
+    run = build_run(tmp_path / "run", spec=FixtureSpec(frames_per_segment=6, width=160, height=120, n_blobs=300))
+    with hold_folder(run):
+        result = runner.invoke(app, ["plot", str(run)])
+    assert result.exit_code == 1
+    assert "is being written by another pgv process" in result.stderr
+    assert not (run / "figures").exists()
