@@ -88,10 +88,16 @@ def _check_manifest(path: Path, manifest: dict[str, Any]) -> None:
     for key in ("name", "path"):
         if not isinstance(video.get(key, ""), str):
             raise InputError(f"{where}: input.{key} must be a string, got {video[key]!r}")
+    if not (video.get("name") or video.get("path")):
+        raise InputError(f"{where}: input.name is missing")
     for key in ("cx", "cy"):
         _number(where, f"camera.{key}", camera.get(key))
     for key in ("fx", "fy"):
-        _number(where, f"camera.{key}", camera.get(key), positive=True, optional=True)
+        _number(where, f"camera.{key}", camera.get(key), positive=True)
+    for key in ("width", "height"):
+        _number(where, f"camera.{key}", camera.get(key), integer=True, positive=True)
+    if not isinstance(manifest.get("parameters", {}), dict):
+        raise InputError(f"{where}: parameters is not an object")
     segments = manifest["segments"]
     if not isinstance(segments, list) or not segments:
         raise InputError(f"{where}: segments must be a non-empty list")

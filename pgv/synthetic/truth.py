@@ -296,6 +296,15 @@ def read_truth(path: str | os.PathLike[str]) -> DiveTruth:
                 out.append(_finite(path, f"frames[{i}].{name}", f[name], shape, **kw))
             return out
 
+        numbers = column("frame", (), integer=True)
+        for i, number in enumerate(numbers):  # one entry per encoded frame, in order: the labels index by it
+            if number != i:
+                raise InputError(f"truth file {path}: frames[{i}].frame is {int(number)}, expected {i} (one entry per "
+                                 "frame of the video, in order)")
+        times = np.array(column("time_s", ()), dtype=float).reshape(-1)
+        if len(times) > 1 and not (np.diff(times) > 0).all():
+            i = int(np.flatnonzero(np.diff(times) <= 0)[0]) + 1
+            raise InputError(f"truth file {path}: frames[{i}].time_s {times[i]:g} is not after the previous frame's")
         polygons = column("target_polygon_px", (-1, 2))
         lo, hi = -0.5 - _POLYGON_TOLERANCE_PX, np.array(size) - 0.5 + _POLYGON_TOLERANCE_PX
         for i, polygon in enumerate(polygons):  # clipped to the image when written (pgv.synthetic.geometry)
@@ -319,8 +328,8 @@ def read_truth(path: str | os.PathLike[str]) -> DiveTruth:
             fps=fps,
             seed=seed,
             video=str(doc["video"]),
-            frame=np.array(column("frame", (), integer=True), dtype=np.int64).reshape(-1),
-            time_s=np.array(column("time_s", ()), dtype=float).reshape(-1),
+            frame=np.array(numbers, dtype=np.int64).reshape(-1),
+            time_s=times,
             position_m=np.array(column("position_m", (3,)), dtype=float).reshape(-1, 3),
             yaw_deg=np.array(column("yaw_deg", ()), dtype=float).reshape(-1),
             pitch_deg=np.array(column("pitch_deg", ()), dtype=float).reshape(-1),
