@@ -9,12 +9,20 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 from typing import IO
 
-__all__ = ["atomic_path", "atomic_write", "temporary_beside", "write_bytes_atomic", "write_text_atomic"]
+__all__ = [
+    "atomic_path",
+    "atomic_write",
+    "remove_debris",
+    "temporary_beside",
+    "write_bytes_atomic",
+    "write_text_atomic",
+]
 
 
 def _read_umask() -> int:
@@ -24,6 +32,25 @@ def _read_umask() -> int:
 
 
 _UMASK = _read_umask()
+
+
+#: Names :func:`temporary_beside` gives: ``.NAME.`` + mkstemp's 8 random characters + ``.tmp`` and an extension.
+_TEMPORARY = re.compile(r"\..+\.[A-Za-z0-9_]{8}\.tmp(\.[A-Za-z0-9]+)?")
+
+
+def remove_debris(folder: str | os.PathLike[str]) -> list[Path]:
+    """Remove the temporary files of writers that died (SIGKILL, power loss) from ``folder``; the paths removed.
+
+    Only for a folder the caller owns (:func:`pgv.lock.hold_folder`): a live writer's temporary file looks the same.
+    """
+    removed = []
+    with contextlib.suppress(FileNotFoundError, NotADirectoryError):
+        for entry in os.scandir(folder):
+            if entry.is_file(follow_symlinks=False) and _TEMPORARY.fullmatch(entry.name):
+                with contextlib.suppress(FileNotFoundError):
+                    os.unlink(entry.path)
+                    removed.append(Path(entry.path))
+    return removed
 
 
 def temporary_beside(path: str | os.PathLike[str], suffix: str = "") -> tuple[int, Path]:

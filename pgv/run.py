@@ -23,7 +23,7 @@ from typing import Any
 import cv2
 
 from pgv import __version__
-from pgv.atomic import temporary_beside
+from pgv.atomic import remove_debris, temporary_beside
 from pgv.errors import InputError, Interrupted, PgvError, UsageError
 from pgv.lock import hold_folder
 from pgv.perceptibility.camera import Camera
@@ -100,6 +100,8 @@ def _claim_run_dir(run_dir: Path, force: bool) -> None:
                 if old.is_dir():
                     shutil.rmtree(old)
             (run_dir / OVERLAY_NAME).unlink(missing_ok=True)
+        for folder in (run_dir, run_dir / "figures"):  # what a writer killed outright left behind
+            remove_debris(folder)
         fd, probe = temporary_beside(run_dir / ".pgv-write-test")
         os.close(fd)
         probe.unlink()

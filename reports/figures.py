@@ -34,7 +34,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, Rectangle
 
-from pgv.atomic import temporary_beside
+from pgv.atomic import remove_debris, temporary_beside
 from pgv.errors import InputError, UsageError, printable
 from pgv.lock import hold_folder
 from pgv.reports.annotate import (
@@ -593,6 +593,7 @@ def _plot_run(run_dir: str | os.PathLike[str], fmt: str, segments: Sequence[int]
     rendered: dict[Path, Path] = {}  # final name -> temporary file: every figure is drawn before any is put in place
     try:
         out.mkdir(exist_ok=True)
+        remove_debris(out)  # of a plot killed outright (we hold the run folder)
         for build, path, kind in todo:
             rendered[path] = _render(build(), path, kind)
         for path in list(rendered):

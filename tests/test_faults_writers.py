@@ -149,9 +149,16 @@ def test_a_killed_writer_leaves_no_lock_behind(clip, reference, tmp_path):
     first.communicate(timeout=PATIENCE_S)
     assert not locked(run)
     assert read_manifest(run)["status"] == "running"
+    debris = [run / ".overlay.mp4.k2j4x_9a.tmp.mp4", run / ".run.json.0123abcd.tmp", run / "figures" /
+              ".servo.png.zz99yy88.tmp.png"]  # what a writer killed while renaming would leave
+    for path in debris:
+        path.parent.mkdir(exist_ok=True)
+        path.write_bytes(b"partial")
     result = runner.invoke(app, ["analyze", str(clip), "--out", str(run), "--quiet", "--force"])
     assert result.exit_code == 0, result.stderr
     assert tables_of(run) == reference
+    assert not any(p.exists() for p in debris)
+    assert sorted(p.name for p in run.iterdir() if p.name.startswith(".")) == [LOCK_NAME]
 
 
 def test_two_batches_on_one_output_folder(clip, tmp_path):

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from pgv.atomic import atomic_write
+from pgv.atomic import atomic_write, remove_debris
 from pgv.batch import STATUS_SKIPPED
 from pgv.batch.local import OnFrames, OnResult, run_local
 from pgv.batch.plan import BatchPlan, BatchVideo
@@ -82,8 +82,13 @@ def _unfinished(video: BatchVideo) -> RunResult:
 
 
 def write_summary(result: BatchResult) -> Path:
-    """Write ``DIR/batch_summary.csv`` atomically (RFC-4180, schema :data:`pgv.reports.tables.BATCH_SUMMARY`)."""
+    """Write ``DIR/batch_summary.csv`` atomically (RFC-4180, schema :data:`pgv.reports.tables.BATCH_SUMMARY`).
+
+    The caller holds the output folder (:func:`pgv.lock.hold_folder`): the temporary summaries of a batch killed
+    outright are removed first.
+    """
     path = result.plan.out / BATCH_SUMMARY.file_name
+    remove_debris(result.plan.out)
     try:
         with atomic_write(path, "w", encoding="utf-8", newline="") as fh:
             writer = csv.writer(fh, lineterminator="\r\n")
