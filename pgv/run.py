@@ -1,10 +1,14 @@
 """Analyze one video into a run folder (design §1, §8): the controller between the video, the core and the files.
 
-The run folder is claimed first (refusing an existing run unless ``force``), the manifest is written with
-status ``running``, frames stream through :class:`pgv.perceptibility.pipeline.Analyzer`, rows stream into each
-segment's temporary tables, and only when every table is renamed into place does the manifest say
-``complete``. Any failure or interruption removes the temporary tables and marks the manifest ``failed``
-or ``interrupted``; the exception is re-raised for the command line to report.
+The video is opened and the parameters checked against it first (a usage error creates nothing). Then the run
+folder is locked (:func:`pgv.lock.hold_folder`: one writer at a time, before the video is hashed) and claimed
+(refusing an existing run unless ``force``), the manifest is written with status ``running``, frames stream through
+:class:`pgv.perceptibility.pipeline.Analyzer`, and rows stream into each segment's temporary tables. At the end
+every output is verified before the manifest says ``complete``: the tables are flushed, fsynced, closed and their
+sizes checked, the overlay is decoded back (:func:`pgv.video.verify.verify_video`), the tables are renamed into
+place, and the ``complete`` manifest is written. Any failure or interruption, the last manifest write included,
+takes every table and the overlay back and marks the manifest ``failed`` or ``interrupted``; the exception is
+re-raised for the command line to report.
 """
 
 from __future__ import annotations
