@@ -22,6 +22,7 @@ import functools
 import math
 import os
 import re
+import warnings
 from collections.abc import Callable, Iterable, Sequence
 from fractions import Fraction
 from pathlib import Path
@@ -594,8 +595,14 @@ def _plot_run(run_dir: str | os.PathLike[str], fmt: str, segments: Sequence[int]
     try:
         out.mkdir(exist_ok=True)
         remove_debris(out)  # of a plot killed outright (we hold the run folder)
-        for build, path, kind in todo:
-            rendered[path] = _render(build(), path, kind)
+        with warnings.catch_warnings():
+            # values so large that drawing them overflows: an input problem, not a warning on stderr
+            warnings.filterwarnings("error", message="overflow", category=RuntimeWarning)
+            for build, path, kind in todo:
+                try:
+                    rendered[path] = _render(build(), path, kind)
+                except RuntimeWarning as exc:
+                    raise InputError(f"{run.path}: cannot draw {path.name}: {exc} (values out of range)") from None
         for path in list(rendered):
             os.replace(rendered.pop(path), path)
     except OSError as exc:

@@ -116,8 +116,16 @@ def _check_manifest(path: Path, manifest: dict[str, Any]) -> None:
         _number(where, f"segments[{i}].frames", info.get("frames", 0), integer=True)
 
 
-def _read_table(path: Path, schema: Schema) -> pd.DataFrame:
-    """One table, every cell checked against its column's format (else one line naming the file, column and row)."""
+#: How far from the image a pixel value may lie, in image sizes: a position or an error in pixels is within about
+#: one image size of the image; beyond this it is not a value of this run (and overflows the figures' arithmetic).
+_PX_REACH = 10
+
+
+def _read_table(path: Path, schema: Schema, image_side: float = math.inf) -> pd.DataFrame:
+    """One table, every cell checked against its column's format (else one line naming the file, column and row).
+
+    Pixel columns (unit ``px``) must lie within ``_PX_REACH`` times ``image_side`` (the larger image side) of 0.
+    """
     if not path.is_file():
         raise InputError(f"{path}: missing (the run folder is incomplete)")
     try:
@@ -139,9 +147,14 @@ def _read_table(path: Path, schema: Schema) -> pd.DataFrame:
             bad |= ~cells.isin(("0", "1"))
         elif column.fmt == "d":
             bad |= (cells == "") | (np.isfinite(values) & (values != np.round(values)))
+        reach = _PX_REACH * image_side if column.unit == "px" else math.inf
+        bad |= np.abs(values.fillna(0.0)) > reach
         if bad.any():
             row = int(np.flatnonzero(bad.to_numpy())[0])
             kind = {"b": "0 or 1", "d": "an integer"}.get(column.fmt, "a number or empty")
+            if column.unit == "px":
+                kind = f"{'an integer' if column.fmt == 'd' else 'a number'} within ±{reach:g} px" + (
+                    "" if column.fmt == "d" else " or empty")
             raise InputError(f"{path}: column {column.name}, row {row + 1}: {cells.iloc[row]!r} is not {kind}")
         if column.fmt == "b":
             table[column.name] = cells == "1"
@@ -172,6 +185,7 @@ def load_run(run_dir: str | os.PathLike[str]) -> RunData:
     for info in manifest["segments"]:
         k = int(info["index"])
         folder = path / segment_dir_name(k)
-        foas, overall, removed = (_read_table(folder / s.file_name, s) for s in (FOAS, OVERALL, REMOVED))
+        side = max(float(manifest["input"]["width"]), float(manifest["input"]["height"]))
+        foas, overall, removed = (_read_table(folder / s.file_name, s, side) for s in (FOAS, OVERALL, REMOVED))
         segments[k] = SegmentData(k, info, foas, overall, removed)
     return RunData(path, manifest, segments)

@@ -75,7 +75,10 @@ def _set(value: object, *keys: str | int) -> Callable[[dict[str, Any]], None]:
 TAMPERED = {
     "string-in-a-numeric-column": (edit_cell("overall.csv", "perceptibility", 3, "abc"),
                                    "column perceptibility, row 3: 'abc' is not a number or empty"),
-    "infinite-float": (edit_cell("foas.csv", "x_px", 1, "inf"), "column x_px, row 1: 'inf' is not a number or empty"),
+    "infinite-float": (edit_cell("foas.csv", "perceptibility", 1, "inf"),
+                       "column perceptibility, row 1: 'inf' is not a number or empty"),
+    "pixel-far-outside-the-image": (edit_cell("foas.csv", "x_px", 1, "1e308"),
+                                    "column x_px, row 1: '1e308' is not a number within ±1600 px or empty"),
     "fraction-in-an-integer-column": (edit_cell("foas.csv", "foa_id", 2, "1.5"),
                                       "column foa_id, row 2: '1.5' is not an integer"),
     "empty-integer": (edit_cell("overall.csv", "frame", 1, ""), "column frame, row 1: '' is not an integer"),
@@ -116,6 +119,20 @@ def test_a_tampered_run_folder_is_one_line_and_no_output(pristine, tmp_path, tam
     assert line.startswith("pgv: error: ") and message in line, line
     assert not (run / "figures").exists() or not any((run / "figures").iterdir())
     assert not (run / "evaluation.json").exists()
+
+
+def test_values_too_large_to_draw_are_one_line_not_warnings(pristine, tmp_path, capfd):
+    """A perceptibility of 1e308 is a number, but drawing it overflows: one line naming the figure, no figure, no
+    numpy warning on stderr."""
+    run = tmp_path / "run"
+    shutil.copytree(pristine, run)
+    edit_cell("overall.csv", "perceptibility", 1, "1e308")(run)
+    result = runner.invoke(app, ["plot", str(run)])
+    assert result.exit_code == 1
+    [line] = result.stderr.splitlines()
+    assert line.startswith(f"pgv: error: {run}: cannot draw ") and "overflow" in line, line
+    assert "Warning" not in capfd.readouterr().err
+    assert not any((run / "figures").iterdir())
 
 
 @pytest.fixture(scope="module")
