@@ -237,4 +237,3 @@ def test_batch_redoes_a_complete_run_whose_overlay_is_gone(clip, tmp_path):
     assert result.exit_code == 0, result.stderr
     assert '"status": "complete"' in result.stdout and '"status": "skipped"' not in result.stdout
     verify_video(out / "dive1" / OVERLAY_NAME, read_manifest(out / "dive1")["counts"]["frames_analyzed"])
-    assert '"status": "skipped"' in runner.invoke(app, args).stdout

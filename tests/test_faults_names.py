@@ -51,8 +51,8 @@ def test_a_name_that_is_not_utf8_is_analyzed_and_plotted(clip, tmp_path):
     assert (done.returncode, done.stderr) == (0, "")
     assert check_run_folder(run)["status"] == STATUS_COMPLETE
     assert read_manifest(run)["input"]["name"] == LATIN1
-    done = subprocess.run([sys.executable, "-m", "pgv", "plot", str(run), "--quiet"], capture_output=True,
-                          text=True, timeout=120, check=False)
+    done = subprocess.run([sys.executable, "-m", "pgv", "plot", str(run), "--quiet", "--segments", "1"],
+                          capture_output=True, text=True, timeout=120, check=False)
     assert (done.returncode, done.stderr) == (0, "")
     assert (run / "figures" / "fig5_frames_segment_1.png").is_file()
 

@@ -126,7 +126,7 @@ def test_values_too_large_to_draw_are_one_line_not_warnings(pristine, tmp_path, 
     numpy warning on stderr."""
     run = tmp_path / "run"
     shutil.copytree(pristine, run)
-    edit_cell("overall.csv", "perceptibility", 1, "1e308")(run)
+    edit_cell("overall.csv", "perceptibility", 1, "1e308", segment=1)(run)
     result = runner.invoke(app, ["plot", str(run)])
     assert result.exit_code == 1
     [line] = result.stderr.splitlines()
