@@ -246,7 +246,17 @@ def _failure(exc: BaseException, video: Path, run_dir: Path) -> tuple[str, str, 
     return STATUS_FAILED, repr(exc), exc
 
 
-def _open_source(video: Path, params: AnalysisParams) -> tuple[VideoSource, int, MaskSchedule]:
+def _refuse_own_output(video: Path, run_dir: Path) -> None:
+    """pgv's own outputs are never inputs: the overlay of a run (which a redo of that run would also replace while
+    reading it) is refused."""
+    real = Path(os.path.realpath(video))
+    if real == Path(os.path.realpath(run_dir / OVERLAY_NAME)):
+        raise InputError(f"{video} is the overlay this run would write; choose another --out")
+    if real.name == OVERLAY_NAME and (real.parent / MANIFEST_NAME).is_file():
+        raise InputError(f"{video} is the overlay of the run {real.parent}: an output of pgv, not a dive video")
+
+
+def _open_source(video: Path, run_dir: Path, params: AnalysisParams) -> tuple[VideoSource, int, MaskSchedule]:
     """Open the video and make the mask schedule of its analyzed range: every check that needs no output folder.
 
     Raises
@@ -256,6 +266,7 @@ def _open_source(video: Path, params: AnalysisParams) -> tuple[VideoSource, int,
     UsageError
         The parameters do not fit this video (segments past its end, fewer analyzed frames than segments).
     """
+    _refuse_own_output(video, run_dir)
     try:
         source = VideoSource(video, start=params.start, end=params.end, stride=params.stride)
     except ValueError as exc:
@@ -330,7 +341,7 @@ def analyze_video(
     """
     if prefetch not in _PREFETCH:
         raise ValueError(f"prefetch must be one of {', '.join(_PREFETCH)}, got {prefetch!r}")
-    source, expected, schedule = _open_source(video, params)
+    source, expected, schedule = _open_source(video, run_dir, params)
     with hold_folder(run_dir):
         opened = (source, expected, schedule)
         try:

@@ -140,3 +140,16 @@ def test_a_run_folder_is_never_searched_nor_listed(clip, tmp_path):
     assert [v.name for v in find_videos([archive], tmp_path / "out")] == ["dive1.mp4"]
     (tmp_path / "list.txt").write_text("A/dive1.mp4\nA/by-hand/overlay.mp4\n", encoding="utf-8")
     assert [v.name for v in find_videos([], tmp_path / "out", list_file=tmp_path / "list.txt")] == ["A/dive1.mp4"]
+
+
+def test_analyze_refuses_an_overlay_as_its_input(clip, tmp_path):
+    """``pgv analyze RUN/overlay.mp4``: an output of pgv; with ``--out RUN --force`` it would replace its own input."""
+    run = tmp_path / "run"
+    assert runner.invoke(app, ["analyze", str(clip), "--out", str(run), "--overlay", "--quiet"]).exit_code == 0
+    overlay = run / "overlay.mp4"
+    for out in (tmp_path / "other", run):
+        result = runner.invoke(app, ["analyze", str(overlay), "--out", str(out), "--force", "--quiet"])
+        assert result.exit_code == 1
+        assert len(result.stderr.splitlines()) == 1 and "overlay" in result.stderr
+    assert not (tmp_path / "other").exists()
+    assert check_run_folder(run)["status"] == STATUS_COMPLETE
