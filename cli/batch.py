@@ -20,7 +20,7 @@ from pgv.batch import DEFAULT_PATTERNS, SCHEDULER_LOCAL
 from pgv.cli import options as o
 from pgv.cli.config import load_config, resolve
 from pgv.cli.progress import Progress
-from pgv.errors import Interrupted, UsageError
+from pgv.errors import Interrupted, UsageError, printable
 from pgv.lock import hold_folder
 from pgv.reports.manifest import STATUS_FAILED, STATUS_INTERRUPTED
 
@@ -83,10 +83,16 @@ class _Display:
         self.progress.update(videos_done)
 
 
+def _one_line(text: str) -> str:
+    """A cell of the table on stderr: printable (names that are not UTF-8 escaped), line breaks shown as ``\\n``."""
+    return printable(text).replace("\r", "\\r").replace("\n", "\\n")
+
+
 def _report(result: BatchResult, summary: Path) -> str:
     """The summary table, aligned, and a line of totals."""
     cells = [_TABLE] + [
-        (row["video"], row["status"], str(row["frames"]), f"{row['seconds']:.1f}", row["error"] or "")
+        (_one_line(row["video"]), row["status"], str(row["frames"]), f"{row['seconds']:.1f}",
+         _one_line(row["error"] or ""))
         for row in result.rows()
     ]
     widths = [max(len(row[k]) for row in cells) for k in range(len(_TABLE) - 1)]

@@ -66,8 +66,11 @@ def test_a_batch_with_hostile_names_writes_its_summary(clip, tmp_path):
     for name in names:
         copy(clip, archive / name)
     out = tmp_path / "out"
-    result = runner.invoke(app, ["batch", str(archive), "--out", str(out), "--jobs", "1", "--quiet"])
+    result = runner.invoke(app, ["batch", str(archive), "--out", str(out), "--jobs", "1"])
     assert result.exit_code == 0, result.stderr
+    table = result.stderr.splitlines()  # the summary table on stderr: one line per video
+    assert any(line.startswith("line\\nbreak.mp4 ") for line in table) and any(
+        line.startswith("caf\\xe9.mp4 ") for line in table), table
     rows = summary_rows(out)
     assert sorted(r["video"] for r in rows) == sorted(text_cell(n) for n in names)
     assert {r["status"] for r in rows} == {STATUS_COMPLETE}
