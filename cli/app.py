@@ -43,6 +43,18 @@ def _fail(message: str, code: int) -> None:
     sys.exit(code)
 
 
+def _interrupted(exc: BaseException) -> bool:
+    """Whether ``exc`` was raised while handling, or because of, a KeyboardInterrupt (its cause or context chain)."""
+    seen: set[int] = set()
+    link: BaseException | None = exc
+    while link is not None and id(link) not in seen:
+        if isinstance(link, KeyboardInterrupt):
+            return True
+        seen.add(id(link))
+        link = link.__cause__ or link.__context__
+    return False
+
+
 def load_command(name: str) -> Any:
     """The click command ``name``, built from its module (imported now)."""
     module, short_help = COMMANDS[name]
@@ -82,6 +94,8 @@ class PgvGroup(TyperGroup):
         except _click.ClickException as exc:
             _fail(f"error: {exc.format_message()}", exc.exit_code)
         except Exception as exc:  # the last line of defence: never a traceback
+            if _interrupted(exc):  # a library that wrapped the KeyboardInterrupt of a Ctrl-C or SIGTERM
+                _fail("interrupted", 130)
             if os.environ.get("PGV_DEBUG"):
                 traceback.print_exc()
             _fail(f"internal error: {type(exc).__name__}: {exc} (set PGV_DEBUG=1 for details)", 1)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import os
 import signal
 import subprocess
 import sys
@@ -137,7 +138,7 @@ def test_sigterm_during_plot_exits_130_and_leaves_no_temporary_file(tmp_path):
     """It exited 143 with no message and left a hidden ``.fig8_....tmp.png``."""
     run = build_run(tmp_path / "run", spec=FixtureSpec(frames_per_segment=30))
     proc = subprocess.Popen([sys.executable, "-m", "pgv", "plot", str(run)], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True, env={**os.environ, "PGV_DEBUG": "1"})
     figures = run / "figures"
     deadline = time.monotonic() + 120
     while not (figures.is_dir() and any(".tmp" in p.name for p in figures.iterdir())):
@@ -146,5 +147,5 @@ def test_sigterm_during_plot_exits_130_and_leaves_no_temporary_file(tmp_path):
         time.sleep(0.005)
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=60)
-    assert (proc.returncode, err.splitlines()) == (130, ["pgv: interrupted"])
+    assert (proc.returncode, err.splitlines()) == (130, ["pgv: interrupted"]), err
     assert list(figures.iterdir()) == []  # every figure is drawn before any is put in place
