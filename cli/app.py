@@ -21,6 +21,7 @@ from typer.core import TyperArgument, TyperGroup, TyperOption
 
 from pgv.cli import output
 from pgv.errors import PgvError
+from pgv.signals import terminate_as_interrupt
 
 #: The commands, in the order ``pgv --help`` lists them: name -> (module under pgv.cli, its line in the listing).
 #: Each module defines a function of the command's name.
@@ -102,6 +103,16 @@ def _clean_metavars(command: Any) -> Any:
         elif type(param) is TyperOption:
             param.__class__ = _Option
     return command
+def _interrupted(exc: BaseException) -> bool:
+    """Whether ``exc`` was raised while handling, or because of, a KeyboardInterrupt (its cause or context chain)."""
+    seen: set[int] = set()
+    link: BaseException | None = exc
+    while link is not None and id(link) not in seen:
+        if isinstance(link, KeyboardInterrupt):
+            return True
+        seen.add(id(link))
+        link = link.__cause__ or link.__context__
+    return False
 
 
 def load_command(name: str) -> Any:
@@ -137,7 +148,8 @@ class PgvGroup(TyperGroup):
 
     def _main(self, *args: Any, standalone_mode: bool = True, **kwargs: Any) -> Any:
         try:
-            rv = super().main(*args, standalone_mode=False, **kwargs)
+            with terminate_as_interrupt():  # SIGTERM unwinds every command like Ctrl-C: temporary files removed
+                rv = super().main(*args, standalone_mode=False, **kwargs)
         except _click.NoArgsIsHelpError as exc:
             typer.echo(exc.ctx.get_help() if exc.ctx else str(exc), err=True)
             sys.exit(2)
@@ -151,10 +163,14 @@ class PgvGroup(TyperGroup):
         except _click.ClickException as exc:
             _fail(f"error: {exc.format_message()}", exc.exit_code)
         except Exception as exc:  # the last line of defence: never a traceback
+            if _interrupted(exc):  # a library that wrapped the KeyboardInterrupt of a Ctrl-C or SIGTERM
+                _fail("interrupted", 130)
             if os.environ.get("PGV_DEBUG"):
                 traceback.print_exc()
             _fail(f"internal error: {type(exc).__name__}: {exc} (set PGV_DEBUG=1 for details)", 1)
         code = rv if isinstance(rv, int) else 0
+        if code == 130:  # typer turns a KeyboardInterrupt in a command (Ctrl-C, SIGTERM) into 130, silently
+            _fail("interrupted", 130)
         if standalone_mode:
             sys.exit(code)
         return code

@@ -20,7 +20,8 @@ from pgv.cli import options as o
 from pgv.cli import output
 from pgv.cli.config import load_config, resolve
 from pgv.cli.progress import Progress
-from pgv.errors import InputError, Interrupted, UsageError
+from pgv.errors import InputError, Interrupted, UsageError, printable
+from pgv.lock import hold_folder
 from pgv.reports.manifest import STATUS_FAILED, STATUS_INTERRUPTED
 
 if TYPE_CHECKING:
@@ -99,12 +100,16 @@ def _on_target(result: BatchResult, *, quiet: bool) -> dict[int, dict[str, Any]]
         if fraction is not None:
             extra[i] = {"on_target_fraction": fraction}
     return extra
+def _one_line(text: str) -> str:
+    """A cell of the table on stderr: printable (names that are not UTF-8 escaped), line breaks shown as ``\\n``."""
+    return printable(text).replace("\r", "\\r").replace("\n", "\\n")
 
 
 def _report(result: BatchResult, summary: Path) -> str:
     """The summary table, aligned, and a line of totals."""
     cells = [_TABLE] + [
-        (row["video"], row["status"], str(row["frames"]), f"{row['seconds']:.1f}", row["error"] or "")
+        (_one_line(row["video"]), row["status"], str(row["frames"]), f"{row['seconds']:.1f}",
+         _one_line(row["error"] or ""))
         for row in result.rows()
     ]
     widths = [max(len(row[k]) for row in cells) for k in range(len(_TABLE) - 1)]
@@ -172,7 +177,7 @@ def batch(
     workers = _jobs(options.get("jobs"))
     scheduler = _scheduler(options.get("scheduler"))
     patterns = _patterns(options.get("pattern"))
-    with terminate_as_interrupt():
+    with hold_folder(out), terminate_as_interrupt():  # one batch per output folder, locked before it is read
         plan = plan_batch(archives or [], out, params, list_file=list_file, patterns=patterns, force=force,
                           overlay=bool(options.get("overlay")), plot=bool(options.get("plot")))
         if not quiet:
@@ -184,13 +189,13 @@ def batch(
                                on_frames=display.on_frames)
         finally:
             display.progress.close()
-    extra = _on_target(result, quiet=quiet)
-    summary = write_summary(result, extra)
-    index = None
-    if options.get("plot"):
-        from pgv.reports.html import write_batch_index
+        extra = _on_target(result, quiet=quiet)
+        summary = write_summary(result, extra)
+        index = None
+        if options.get("plot"):
+            from pgv.reports.html import write_batch_index
 
-        index, _ = write_batch_index(plan.out)
+            index, _ = write_batch_index(plan.out)
     if not quiet:
         typer.echo(_report(result, summary), err=True)
         if index is not None:

@@ -9,12 +9,20 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 from typing import IO
 
-__all__ = ["atomic_path", "atomic_write", "write_bytes_atomic", "write_text_atomic"]
+__all__ = [
+    "atomic_path",
+    "atomic_write",
+    "remove_debris",
+    "temporary_beside",
+    "write_bytes_atomic",
+    "write_text_atomic",
+]
 
 
 def _read_umask() -> int:
@@ -26,6 +34,42 @@ def _read_umask() -> int:
 _UMASK = _read_umask()
 
 
+#: Names :func:`temporary_beside` gives: ``.NAME.`` + mkstemp's 8 random characters + ``.tmp`` and an extension.
+_TEMPORARY = re.compile(r"\..+\.[A-Za-z0-9_]{8}\.tmp(\.[A-Za-z0-9]+)?")
+
+
+def remove_debris(folder: str | os.PathLike[str]) -> list[Path]:
+    """Remove the temporary files of writers that died (SIGKILL, power loss) from ``folder``; the paths removed.
+
+    Only for a folder the caller owns (:func:`pgv.lock.hold_folder`): a live writer's temporary file looks the same.
+    """
+    removed = []
+    with contextlib.suppress(FileNotFoundError, NotADirectoryError):
+        for entry in os.scandir(folder):
+            if entry.is_file(follow_symlinks=False) and _TEMPORARY.fullmatch(entry.name):
+                with contextlib.suppress(FileNotFoundError):
+                    os.unlink(entry.path)
+                    removed.append(Path(entry.path))
+    return removed
+
+
+def temporary_beside(path: str | os.PathLike[str], suffix: str = "") -> tuple[int, Path]:
+    """Create a new hidden file beside ``path`` (``.NAME.XXXX.tmp<suffix>``): its descriptor and its path.
+
+    The name is unique to this call (``mkstemp``), so two processes writing the same file never share a temporary
+    file; the file gets the permissions a plain ``open`` would give it.
+    """
+    final = Path(path)
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{final.name}.", suffix=f".tmp{suffix}", dir=final.parent)
+    try:
+        os.fchmod(fd, 0o666 & ~_UMASK)  # mkstemp makes 0600
+    except OSError:
+        os.close(fd)
+        os.unlink(tmp_name)
+        raise
+    return fd, Path(tmp_name)
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike[str], suffix: str = "") -> Iterator[Path]:
     """Yield a temporary path beside ``path``; rename it onto ``path`` when the block succeeds.
@@ -35,10 +79,8 @@ def atomic_path(path: str | os.PathLike[str], suffix: str = "") -> Iterator[Path
     container from the extension.
     """
     final = Path(path)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{final.name}.", suffix=f".tmp{suffix}", dir=final.parent)
+    fd, tmp = temporary_beside(final, suffix)
     os.close(fd)
-    os.chmod(tmp_name, 0o666 & ~_UMASK)  # mkstemp makes 0600; give the file the usual permissions
-    tmp = Path(tmp_name)
     try:
         yield tmp
         os.replace(tmp, final)

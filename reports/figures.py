@@ -22,6 +22,7 @@ import functools
 import math
 import os
 import re
+import warnings
 from collections.abc import Callable, Iterable, Sequence
 from fractions import Fraction
 from pathlib import Path
@@ -34,8 +35,9 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, Rectangle
 
-from pgv.atomic import atomic_path
-from pgv.errors import InputError, UsageError
+from pgv.atomic import remove_debris, temporary_beside
+from pgv.errors import InputError, UsageError, printable
+from pgv.lock import hold_folder
 from pgv.reports.annotate import (
     CENTRE_BGR,
     ERROR_BGR,
@@ -49,6 +51,7 @@ from pgv.reports.annotate import (
 from pgv.reports.layout import FIGURE_FORMATS, FIGURES_DIR
 from pgv.reports.runfolder import RunData, SegmentData, load_run
 from pgv.reports.tables import FOAS, OVERALL, REMOVED, Schema
+from pgv.video.source import opencv_name
 
 __all__ = [
     "FIGURES_DIR",
@@ -200,7 +203,8 @@ def _video_frame(run: RunData, frame: int) -> tuple[np.ndarray | None, str]:
         return None, "video not found"
     if video.get("size_bytes") is not None and path.stat().st_size != int(video["size_bytes"]):
         return None, "video changed since the analysis"
-    capture = cv2.VideoCapture(str(path))
+    with opencv_name(path) as name:
+        capture = cv2.VideoCapture(name)
     try:
         capture.set(cv2.CAP_PROP_POS_FRAMES, frame)
         ok, image = capture.read()
@@ -208,7 +212,7 @@ def _video_frame(run: RunData, frame: int) -> tuple[np.ndarray | None, str]:
         capture.release()
     if not ok or image is None or image.shape[1::-1] != run.image_size:
         return None, f"frame {frame} does not decode"
-    return image, f"frame from {path.name}"
+    return image, f"frame from {printable(path.name)}"
 
 
 def frame_annotation(run: RunData, k: int, frame: int) -> dict[str, Any]:
@@ -523,12 +527,20 @@ _RUN_FIGURES: tuple[tuple[str, Callable[[RunData], Figure]], ...] = (
 )
 
 
-def _save(fig: Figure, path: Path, fmt: str) -> Path:
-    """Save atomically; SVGs carry no date so that re-plotting does not churn them."""
+def _render(fig: Figure, path: Path, fmt: str) -> Path:
+    """Save ``fig`` to a new temporary file beside ``path`` and close it; returns the temporary file's path.
+
+    SVGs carry no date so that re-plotting does not churn them.
+    """
     metadata = {"Date": None} if fmt == "svg" else None
-    with atomic_path(path, suffix=f".{fmt}") as tmp:
+    fd, tmp = temporary_beside(path, f".{fmt}")
+    os.close(fd)
+    try:
         fig.savefig(tmp, format=fmt, dpi=_DPI, metadata=metadata)
-    return path
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return tmp
 
 
 def plot_run(
@@ -556,12 +568,24 @@ def plot_run(
     Raises
     ------
     InputError
-        If the folder is not a complete pgv run or the figures folder cannot be written.
+        If the folder is not a complete pgv run (every field and cell is checked before anything is drawn), is
+        being written by another process, or the figures folder cannot be written. Every figure is drawn to a
+        temporary file before any is renamed into place: an error or an interruption leaves the figures as they were.
     UsageError
         If a requested segment is not in the run.
     """
     if fmt not in FIGURE_FORMATS:
         raise ValueError(f"fmt must be one of {FIGURE_FORMATS}, got {fmt!r}")
+    if not Path(run_dir).is_dir():
+        load_run(run_dir)  # says why
+    with hold_folder(run_dir):  # no analysis redoing the run (nor another plot) while its figures are drawn
+        return _plot_run(run_dir, fmt, segments, on_progress)
+
+
+def _plot_run(
+    run_dir: str | os.PathLike[str], fmt: str, segments: Sequence[int] | None,
+    on_progress: Callable[[int, int], None] | None,
+) -> list[Path]:
     run = load_run(run_dir)
     chosen = list(run.segments) if segments is None else list(segments)
     absent = [k for k in chosen if k not in run.segments]
@@ -569,19 +593,31 @@ def plot_run(
         have = ", ".join(map(str, run.segments))
         raise UsageError(f"{run.path}: no segment {', '.join(map(str, absent))} (the run has segments {have})")
     out = run.path / FIGURES_DIR
+    todo: list[tuple[Callable[[], Figure], Path, str]] = []
+    for k in chosen:
+        todo.append((functools.partial(fig5_frame, run, k), out / f"fig5_frames_segment_{k}.png", "png"))
+        todo += [(functools.partial(build, run, k), out / f"{stem}_segment_{k}.{fmt}", fmt)
+                 for stem, build in _SEGMENT_FIGURES]
+    todo += [(functools.partial(build, run), out / f"{stem}.{fmt}", fmt) for stem, build in _RUN_FIGURES]
+    rendered: dict[Path, Path] = {}  # final name -> temporary file: every figure is drawn before any is put in place
     try:
         out.mkdir(exist_ok=True)
-        jobs: list[tuple[Callable[[], Figure], Path, str]] = []
-        for k in chosen:
-            jobs.append((functools.partial(fig5_frame, run, k), out / f"fig5_frames_segment_{k}.png", "png"))
-            jobs += [(functools.partial(build, run, k), out / f"{stem}_segment_{k}.{fmt}", fmt)
-                     for stem, build in _SEGMENT_FIGURES]
-        jobs += [(functools.partial(build, run), out / f"{stem}.{fmt}", fmt) for stem, build in _RUN_FIGURES]
-        written = []
-        for draw, path, kind in jobs:
-            written.append(_save(draw(), path, kind))
-            if on_progress is not None:
-                on_progress(len(written), len(jobs))
+        remove_debris(out)  # of a plot killed outright (we hold the run folder)
+        with warnings.catch_warnings():
+            # values so large that drawing them overflows: an input problem, not a warning on stderr
+            warnings.filterwarnings("error", message="overflow", category=RuntimeWarning)
+            for build, path, kind in todo:
+                try:
+                    rendered[path] = _render(build(), path, kind)
+                except RuntimeWarning as exc:
+                    raise InputError(f"{run.path}: cannot draw {path.name}: {exc} (values out of range)") from None
+                if on_progress is not None:
+                    on_progress(len(rendered), len(todo))
+        for path in list(rendered):
+            os.replace(rendered.pop(path), path)
     except OSError as exc:
         raise InputError(f"{out}: cannot write figures ({exc.strerror or exc})") from None
-    return written
+    finally:
+        for tmp in rendered.values():  # an error or an interruption (SIGINT, SIGTERM) leaves no temporary file
+            tmp.unlink(missing_ok=True)
+    return [path for _, path, _ in todo]

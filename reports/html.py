@@ -24,7 +24,7 @@ from urllib.parse import quote
 
 from pgv._version import __version__
 from pgv.atomic import write_text_atomic
-from pgv.errors import InputError
+from pgv.errors import InputError, printable
 from pgv.perceptibility.params import PERCEPTIBILITY_UNITS
 from pgv.reports.keyfigures import KeyFigures, run_figures, segment_figures
 from pgv.reports.layout import FIGURES_DIR, INDEX_NAME, OVERLAY_NAME, REPORT_NAME
@@ -73,12 +73,13 @@ _INDEX_COLUMNS: tuple[tuple[str, str, str], ...] = (
 
 
 def _e(value: object) -> str:
-    return html.escape(str(value), quote=True)
+    """Text for the page: escaped, and valid UTF-8 (a file name's bytes that are not UTF-8 become escapes)."""
+    return html.escape(printable(str(value)), quote=True)
 
 
 def _href(path: str | os.PathLike[str]) -> str:
-    """A relative link to ``path`` (POSIX separators, percent-encoded)."""
-    return _e(quote(Path(path).as_posix(), safe="/"))
+    """A relative link to ``path`` (POSIX separators, percent-encoded from the file name's own bytes)."""
+    return _e(quote(os.fsencode(Path(path).as_posix()), safe="/"))
 
 
 def _number(value: object, fmt: str) -> str:

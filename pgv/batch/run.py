@@ -5,6 +5,7 @@ The layout of the output folder, resuming, isolation and interruption are descri
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import time
 from collections import Counter
@@ -14,13 +15,13 @@ from functools import cached_property
 from pathlib import Path
 from typing import Any
 
-from pgv.atomic import atomic_write
+from pgv.atomic import atomic_write, remove_debris
 from pgv.batch import STATUS_SKIPPED
 from pgv.batch.local import OnFrames, OnResult, run_local
-from pgv.batch.plan import BatchPlan
+from pgv.batch.plan import BatchPlan, BatchVideo
 from pgv.errors import InputError
 from pgv.reports.keyfigures import run_figures
-from pgv.reports.manifest import STATUS_COMPLETE, STATUS_FAILED, STATUS_INTERRUPTED
+from pgv.reports.manifest import STATUS_COMPLETE, STATUS_FAILED, STATUS_INTERRUPTED, read_manifest
 from pgv.reports.runfolder import load_run
 from pgv.reports.tables import BATCH_SUMMARY, format_value
 from pgv.run import RunResult
@@ -100,12 +101,31 @@ def dive_results(run_dir: Path) -> dict[str, Any]:
     return {name: values[name] for name in DIVE_RESULTS if name in values}
 
 
+def _unfinished(video: BatchVideo) -> RunResult:
+    """The record of a video whose outcome did not arrive before an interruption: what its run folder says.
+
+    A worker stopped just after its run completed (the ``complete`` manifest written, the message not yet sent)
+    leaves a complete run, recorded as such; anything else is interrupted. (A run folder redone by this batch lost
+    its old manifest when the worker claimed it, so a complete one is this batch's.)
+    """
+    with contextlib.suppress(InputError):
+        manifest = read_manifest(video.run_dir)
+        if manifest["status"] == STATUS_COMPLETE:
+            frames = manifest.get("counts", {}).get("frames_analyzed", 0)
+            return RunResult(str(video.path), str(video.run_dir), STATUS_COMPLETE, frames,
+                             warnings=manifest.get("warnings", []))
+    return RunResult(str(video.path), str(video.run_dir), STATUS_INTERRUPTED,
+                     error="not finished when the batch was interrupted")
+
+
 def write_summary(result: BatchResult, extra: Mapping[int, Mapping[str, Any]] | None = None) -> Path:
     """Write ``DIR/batch_summary.csv`` atomically (RFC-4180, schema :data:`pgv.reports.tables.BATCH_SUMMARY`).
 
-    ``extra``: more values of some rows, as for :meth:`BatchResult.rows`.
+    ``extra``: more values of some rows, as for :meth:`BatchResult.rows`. The caller holds the output folder
+    (:func:`pgv.lock.hold_folder`): the temporary summaries of a batch killed outright are removed first.
     """
     path = result.plan.out / BATCH_SUMMARY.file_name
+    remove_debris(result.plan.out)
     try:
         with atomic_write(path, "w", encoding="utf-8", newline="") as fh:
             writer = csv.writer(fh, lineterminator="\r\n")
@@ -176,13 +196,9 @@ def run_batch(
         from pgv.batch.dask import run_dask  # imports Dask
 
         interrupted = run_dask(plan, scheduler, jobs, finish)
-    unfinished = "not finished when the batch was interrupted"
     return BatchResult(
         plan,
-        tuple(
-            results.get(i) or RunResult(str(v.path), str(v.run_dir), STATUS_INTERRUPTED, error=unfinished)
-            for i, v in enumerate(plan.videos)
-        ),
+        tuple(results.get(i) or _unfinished(v) for i, v in enumerate(plan.videos)),
         time.perf_counter() - start,
         interrupted,
     )

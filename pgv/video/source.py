@@ -13,9 +13,11 @@ OpenCV build has) under a temporary name and renames it onto the final name only
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import struct
+import tempfile
 import time
 from collections.abc import Iterator
 from contextlib import ExitStack
@@ -28,9 +30,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pgv.atomic import atomic_path
-from pgv.errors import InputError
+from pgv.errors import InputError, printable
 
-__all__ = ["FOURCC", "VideoFrame", "VideoSource", "VideoWriter"]
+__all__ = ["FOURCC", "VideoFrame", "VideoSource", "VideoWriter", "opencv_name"]
 
 #: Codec of the videos pgv writes.
 FOURCC = "mp4v"
@@ -75,9 +77,43 @@ def _missing_bytes(path: Path) -> int:
     return max(0, pos - size)
 
 
+@contextlib.contextmanager
+def opencv_name(path: str | os.PathLike[str]) -> Iterator[str]:
+    """A name under which OpenCV can open the existing file ``path``, to read or to write it, within the block.
+
+    OpenCV takes file names as UTF-8 text; a name that is not valid UTF-8 (``caf\\xe9.mp4`` from a Latin-1 file
+    system, held by Python as lone surrogates), in the file's own name or in a folder's, crashes it. Such a file is
+    passed as a symbolic link with an ASCII name and the same extension (FFmpeg picks a container by it), in a
+    private temporary folder removed after the block; the decoder or encoder opens the file during the block and
+    keeps it open.
+
+    Raises
+    ------
+    InputError
+        If the name is not UTF-8 and the link cannot be made.
+    """
+    name = os.fspath(path)
+    try:
+        name.encode("utf-8")
+    except UnicodeEncodeError:
+        pass
+    else:
+        yield name
+        return
+    with tempfile.TemporaryDirectory(prefix="pgv-name-") as folder:
+        link = os.path.join(folder, "file" + printable(Path(name).suffix))
+        try:
+            os.symlink(os.path.abspath(name), link)
+        except OSError as exc:
+            raise InputError(f"cannot open {printable(name)}: its name is not valid UTF-8 and no link to it could "
+                             f"be made ({exc.strerror or exc})") from None
+        yield link
+
+
 def _open_capture(path: Path, threads: int | None = None) -> cv2.VideoCapture:
     options = [] if threads is None else [cv2.CAP_PROP_N_THREADS, int(threads)]
-    cap = cv2.VideoCapture(str(path), cv2.CAP_FFMPEG, options)
+    with opencv_name(path) as name:  # the decoder opens the file here and keeps it open
+        cap = cv2.VideoCapture(name, cv2.CAP_FFMPEG, options)
     if not cap.isOpened():
         cap.release()
         missing = _missing_bytes(path)
@@ -115,9 +151,11 @@ class VideoSource:
     Notes
     -----
     Iteration opens a fresh decoder each time, so a source can be iterated more than once. ``time_s`` comes from
-    the stream's timestamps (``CAP_PROP_POS_MSEC``); a stream without usable timestamps falls back to
-    ``index / fps``. A read that fails before the container's frame count is reached is retried; failed reads
-    followed by a decoded frame were frames skipped, counted in :attr:`decode_failures`. After
+    the stream's timestamps (``CAP_PROP_POS_MSEC``) and always increases: a frame without a timestamp, or with one
+    not after the previous frame's (duplicated container timestamps), gets the previous frame's time plus the
+    frames between them at ``fps`` (1 frame/s when unknown; ``index / fps`` for a stream without any). A read that
+    fails before the container's frame count is reached is retried; failed reads followed by a decoded frame were
+    frames skipped, counted in :attr:`decode_failures`. After
     ``MAX_CONSECUTIVE_FAILURES`` failures in a row the stream counts as ended: a truncated file shows up as fewer
     frames decoded than the container reports, and in :meth:`warnings`. Indices count the frames of the stream, a
     skipped one included: the frames after it keep their numbers (``index ≈ time_s · fps`` at a constant rate).
@@ -208,7 +246,8 @@ class VideoSource:
             out.append(f"{self.path}: {self.decode_failures} frame(s) failed to decode and were skipped")
         if self._timestamp_fallbacks:
             out.append(
-                f"{self.path}: {self._timestamp_fallbacks} frame(s) had no usable timestamp; their time is index / fps"
+                f"{self.path}: {self._timestamp_fallbacks} frame(s) had no usable timestamp (missing, or not after the "
+                "previous frame's); their time steps on from the previous frame at the frame rate"
             )
         if self._reached_end and self.frame_count and self.frames_decoded != self.frame_count:
             out.append(f"{self.path}: the container reports {self.frame_count} frames, {self.frames_decoded} decoded")
@@ -232,7 +271,7 @@ class VideoSource:
         try:
             # ``index`` counts the frames of the stream: those decoded and those whose read failed before a later
             # frame decoded (skipped), so a skipped frame keeps its place and the frames after it their numbers.
-            failures, skipped, last_ms = 0, 0, -math.inf
+            failures, skipped, last_s, last_index = 0, 0, -math.inf, -1
             while self.end is None or self.frames_decoded + skipped < self.end:
                 t0 = time.perf_counter()
                 grabbed = cap.grab()
@@ -258,11 +297,14 @@ class VideoSource:
                 if not ok or image is None:
                     self.decode_failures += 1
                     continue
-                if math.isfinite(ms) and ms > last_ms and (ms > 0 or index == 0):
-                    time_s, last_ms = ms / 1000.0, ms
-                else:
-                    time_s = index / self.fps if self.fps else 0.0
+                time_s = ms / 1000.0
+                if not (math.isfinite(ms) and time_s > last_s and (ms > 0 or index == 0)):
+                    # no timestamp, or one not after the previous frame's (duplicated or reordered container
+                    # timestamps): step on from the previous frame at the frame rate, so time never goes back
+                    rate = self.fps or 1.0
+                    time_s = index / rate if last_index < 0 else last_s + (index - last_index) / rate
                     self._timestamp_fallbacks += 1
+                last_s, last_index = time_s, index
                 yield VideoFrame(index, time_s, image)
         finally:
             cap.release()
@@ -304,7 +346,8 @@ class VideoWriter:
             raise InputError(f"cannot write {self.path}: {exc.strerror or exc}") from exc
         self._tmp = tmp
         fourcc = cv2.VideoWriter_fourcc(*FOURCC)
-        writer = cv2.VideoWriter(str(tmp), cv2.CAP_FFMPEG, fourcc, self.fps, (self.width, self.height))
+        with opencv_name(tmp) as name:
+            writer = cv2.VideoWriter(name, cv2.CAP_FFMPEG, fourcc, self.fps, (self.width, self.height))
         if not writer.isOpened():
             self._stack.close()
             raise InputError(f"cannot write {self.path}: the {FOURCC} video encoder did not open")
