@@ -8,7 +8,8 @@
    colour in stretched lαβ (units of the frame's colour band), ``step`` the superpixel grid step in pixels. The
    tanh keeps in-band colours as they are and saturates outliers: a rare warm target's stretched colour is large
    and swings with its superpixel's mix of target and background, yet it stays "very warm". The one-to-one
-   assignment of least total cost comes from ``scipy.optimize.linear_sum_assignment`` (Hungarian); a pair above
+   assignment of least total cost comes from :func:`pgv.perceptibility.assignment.linear_sum_assignment` (shortest
+   augmenting paths, the same pairs as ``scipy.optimize.linear_sum_assignment``); a pair above
    ``gate`` is no match and an unmatched FOA is lost; IDs are stable while matched (paper Section II, after
    Maldonado-Ramírez & Torres-Méndez 2016, extended to several FOAs). When no FOA is left (the first frame), the
    top candidates are taken in decreasing saliency with ``min_spacing_px`` between them (inhibition of return).
@@ -44,9 +45,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import linear_sum_assignment
-from scipy.spatial.distance import cdist
 
+from pgv.perceptibility.assignment import euclidean_distances, linear_sum_assignment
 from pgv.perceptibility.params import TrackingParams
 from pgv.perceptibility.superpixels import Candidates
 
@@ -344,8 +344,8 @@ class FoaTracker:
         p = self.params
         if len(previous) == 0 or len(candidates) == 0:
             return np.empty(0, np.intp), np.empty(0, np.intp)
-        colour = cdist(np.tanh(previous.colour), np.tanh(candidates.colour))
-        position = cdist(predicted, candidates.xy)
+        colour = euclidean_distances(np.tanh(previous.colour), np.tanh(candidates.colour))
+        position = euclidean_distances(predicted, candidates.xy)
         cost = p.colour_weight * colour / p.colour_scale + p.position_weight * position / (
             p.position_scale_steps * candidates.step_px
         )
