@@ -1,30 +1,31 @@
-"""Throughput of ``pgv analyze`` against decoding alone and a plain OpenCV KLT tracker (design §12), with accuracy.
+"""Throughput of the whole ``pgv analyze`` command against decoding alone, on a generated HD dive and on real clips.
 
-On a generated dive (default 1280 × 720, 20 s at 20 frames/s, seed 3; rendered once by ``pgv simulate`` and cached,
-see :mod:`dive_cache`) one run of this script measures, in interleaved rounds so that load from other processes
-falls on all three alike:
+Videos: the generated dive of ``pgv simulate --seed 21 --duration 20 --fps 30 --size 1280x720`` (600 frames; rendered
+once and cached, see :mod:`dive_cache`) and every ``*.mp4`` in the real-footage folder (``$PGV_REAL_DIR``, default
+``../shared/real/`` from the project root; skipped when absent). In each round, every video is measured in turn,
+each measurement seconds from the others of its video, so that load from other processes falls on all alike:
 
-* **decode**: ``cv2.VideoCapture.read`` of every frame (OpenCV's FFmpeg backend, default threads), nothing else;
-* **KLT**: a plain OpenCV tracking pipeline at full resolution: decode, ``cvtColor`` to grey,
-  ``goodFeaturesToTrack`` (``--corners`` corners, quality 0.01, spacing 10 px) every ``--redetect`` frames and
-  ``calcOpticalFlowPyrLK`` (OpenCV's defaults: 21 × 21 window, 3 pyramid levels) every frame;
-* **pgv**: :func:`pgv.run.analyze_video` at default settings into a temporary run folder, which is all that
-  ``pgv analyze`` does after start-up: claim the folder, hash the input, decode, analyze, write and commit. By
-  default it decodes in a forked child process (:mod:`pgv.video.forked`), which also attends to the frames while the
-  analysis lags behind it; the per-stage table shows both processes' stages, the child's marked ``[background]``.
+* **decode**: ``cv2.VideoCapture`` ``grab``/``retrieve`` of every frame in this process (OpenCV's FFmpeg backend,
+  its default threads), nothing else: the baseline of the issue's table;
+* **decode process**: the same in a fresh ``python`` process, from its start to its exit (interpreter, ``import
+  cv2``, decode): the baseline of a whole command that does nothing but decode;
+* **pgv command**: ``python -m pgv analyze VIDEO --out RUN --force --quiet`` from process start to exit, as a user
+  runs it (start-up, imports, hashing, decoding, analysis, tables, commit); and **pgv internal**, the frames over
+  the run's own ``total_s`` (``run.json``: from claiming the run folder to the last table committed);
+* **KLT** (the generated dive only): a plain OpenCV tracking pipeline at full resolution, as design §12's second
+  baseline: decode, grey, ``goodFeaturesToTrack`` (300 corners) every 10 frames, ``calcOpticalFlowPyrLK`` every frame.
 
-It prints each one's frames/s (median over the rounds), the ratios pgv/decode and pgv/KLT (median of the
-per-round ratios, each round's three measurements being seconds apart) against the design §12 targets, where pgv's
-time goes per stage (from the run manifest of the median round), and the accuracy of the analysis: for each
-segment, the fraction of FOA rows on the target and the median 10-frame drift
-(:func:`pgv.evaluation.metrics.lagged_drift`), on the benchmark dive and on the bundled sample (acceptance:
-segments 2 and 3 at least 90% and at most 3 px). ``--json`` saves the results; ``--before`` prints a saved run's
-beside them (e.g. one made on the code before a change, with ``PYTHONPATH`` pointing at that checkout).
+It prints, per video, each one's frames/s (median over the rounds) and the median of the per-round ratios: command /
+decode (targets: >= 0.8 on the generated dive, >= 0.6 on real clips at least 1280 px wide), command / decode process,
+internal / decode and, for the generated dive, internal / KLT (design §12: >= 1.0); where the time goes, per stage, in
+the round with the median command time (from ``run.json``); and the accuracy of the analysis on the generated dive
+and on the bundled sample (on-target fraction and median 10-frame drift per segment; acceptance: segments 2 and 3 at
+least 90% and at most 3 px). ``--json`` saves the results; ``--before`` prints a saved run's beside them (e.g. one
+made with the code before a change: run this script from that checkout).
 
 Usage::
 
-    .venv/bin/python benchmarks/bench_throughput.py [--rounds 3] [--prefetch thread] [--json after.json]
-        [--before before.json]
+    .venv/bin/python benchmarks/bench_throughput.py [--rounds 5] [--json after.json] [--before before.json]
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ import json
 import math
 import os
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -42,19 +44,16 @@ from typing import Any
 
 import cv2
 import numpy as np
-import pandas as pd
 from dive_cache import DEFAULT_CACHE, cached_dive
 
-from pgv.evaluation.labels import on_target
-from pgv.evaluation.metrics import lagged_drift
-from pgv.perceptibility.params import AnalysisParams
-from pgv.reports.tables import FOAS
-from pgv.run import analyze_video
-from pgv.synthetic.truth import read_truth, truth_path_for
-
-SAMPLE = Path(__file__).resolve().parents[1] / "sample_data" / "reef_approach.mp4"
-#: design §12: pgv at least this fraction of decode-only frames/s, and at least the KLT pipeline's.
-TARGET_VS_DECODE = 0.5
+ROOT = Path(__file__).resolve().parents[1]
+SAMPLE = ROOT / "sample_data" / "reef_approach.mp4"
+REAL_DIR = Path(os.environ.get("PGV_REAL_DIR", ROOT.parent / "shared" / "real"))
+#: The issue's targets: whole command / decode-only on the generated HD dive, and on real clips this wide or wider.
+TARGET_SYNTHETIC = 0.8
+TARGET_REAL = 0.6
+REAL_MIN_WIDTH = 1280
+#: design §12: pgv's own rate at least the plain KLT pipeline's.
 TARGET_VS_KLT = 1.0
 #: Acceptance of the analyzer (issue 4), checked on segments 2 and 3.
 ON_TARGET_MIN = 0.90
@@ -63,7 +62,7 @@ DRIFT_LAG = 10
 #: Manifest timings, in the order of the data flow, and what they are called here.
 STAGES = {
     "decode_s": "decode",
-    "prepare_s": "prepare (mask resize, grey, halving)",
+    "prepare_s": "prepare (mask downsample, grey, halving)",
     "attention_ahead_s": "attention, of the frames attended ahead",
     "superpixels_ahead_s": "superpixels, of the frames attended ahead",
     "decode_wait_s": "waiting for decoded frames",
@@ -74,20 +73,39 @@ STAGES = {
     "servo_s": "servo",
     "write_s": "writing (rows, CSV)",
 }
+_BACKGROUND = {"decode_s", "prepare_s", "attention_ahead_s", "superpixels_ahead_s"}
+_DECODE_SCRIPT = """
+import sys, cv2
+capture = cv2.VideoCapture(sys.argv[1], cv2.CAP_FFMPEG)
+frames = 0
+while capture.grab():
+    capture.retrieve()
+    frames += 1
+print(frames)
+"""
 
 
 def measure_decode(video: Path) -> tuple[int, float]:
-    """Frames decoded and seconds taken, reading every frame with OpenCV."""
+    """Frames and seconds of decoding every frame in this process (OpenCV's default threads)."""
     start = time.perf_counter()
     capture = cv2.VideoCapture(str(video), cv2.CAP_FFMPEG)
     frames = 0
-    while capture.read()[0]:
+    while capture.grab():
+        capture.retrieve()
         frames += 1
     capture.release()
     return frames, time.perf_counter() - start
 
 
-def measure_klt(video: Path, *, corners: int, redetect: int) -> tuple[int, float]:
+def measure_decode_process(video: Path) -> tuple[int, float]:
+    """Frames and seconds, process start to exit, of a fresh interpreter that imports cv2 and decodes ``video``."""
+    start = time.perf_counter()
+    out = subprocess.run([sys.executable, "-c", _DECODE_SCRIPT, str(video)], capture_output=True, text=True,
+                         check=True).stdout
+    return int(out.split()[-1]), time.perf_counter() - start
+
+
+def measure_klt(video: Path, *, corners: int = 300, redetect: int = 10) -> tuple[int, float]:
     """Frames and seconds of the plain KLT pipeline (module docstring) over the whole video."""
     start = time.perf_counter()
     capture = cv2.VideoCapture(str(video), cv2.CAP_FFMPEG)
@@ -108,17 +126,27 @@ def measure_klt(video: Path, *, corners: int, redetect: int) -> tuple[int, float
     return frames, time.perf_counter() - start
 
 
-def measure_pgv(video: Path, run_dir: Path, prefetch: str = "auto") -> tuple[int, float, dict[str, Any]]:
-    """Frames, wall seconds and the manifest's stage timings (with its ``prefetch`` record) of ``analyze_video``."""
+def measure_command(video: Path, run_dir: Path) -> tuple[int, float, dict[str, Any]]:
+    """Frames, seconds from process start to exit, and the manifest of one ``pgv analyze`` command."""
+    command = [sys.executable, "-m", "pgv", "analyze", str(video), "--out", str(run_dir), "--force", "--quiet"]
     start = time.perf_counter()
-    result = analyze_video(video, run_dir, AnalysisParams(), force=True, prefetch=prefetch)
+    proc = subprocess.run(command, capture_output=True, text=True, check=False, cwd=run_dir.parent)
     seconds = time.perf_counter() - start
+    if proc.returncode != 0:
+        sys.exit(f"{' '.join(command)} failed (exit {proc.returncode}):\n{proc.stderr}")
     manifest = json.loads((run_dir / "run.json").read_text())
-    return result.frames, seconds, {**manifest["timings"], "prefetch": manifest.get("prefetch", {})}
+    return manifest["counts"]["frames_analyzed"], seconds, manifest
 
 
 def accuracy(run_dir: Path, truth_path: Path) -> dict[str, dict[str, float]]:
     """Per segment: fraction of FOA rows on the target and median ``DRIFT_LAG``-frame drift, pixels."""
+    import pandas as pd  # the benchmark's own reading of the tables; pgv analyze never imports pandas
+
+    from pgv.evaluation.labels import on_target
+    from pgv.evaluation.metrics import lagged_drift
+    from pgv.reports.tables import FOAS
+    from pgv.synthetic.truth import read_truth
+
     truth = read_truth(truth_path)
     out = {}
     for folder in sorted(run_dir.glob("segment_*"), key=lambda p: int(p.name.split("_")[1])):
@@ -137,162 +165,187 @@ def _load() -> str:
     return " ".join(f"{x:.2f}" for x in os.getloadavg())
 
 
-def _cpu_seconds() -> tuple[float, float]:
-    """(busy seconds of all CPUs from ``/proc/stat``, CPU seconds of this process); busy is NaN off Linux."""
-    ours = sum(os.times()[:4])
-    try:
-        fields = [float(v) for v in Path("/proc/stat").read_text().split("\n", 1)[0].split()[1:]]
-    except OSError:
-        return math.nan, ours
-    idle = fields[3] + fields[4]  # idle, iowait
-    return (sum(fields[:8]) - idle) / os.sysconf("SC_CLK_TCK"), ours
+def _stages_ms(manifest: dict[str, Any]) -> dict[str, float]:
+    """Milliseconds per frame of each manifest timing, what no stage of the analysis accounts for, and the total.
 
-
-def run(args: argparse.Namespace) -> dict[str, Any]:
-    """Every measurement of the module docstring; returns the results (also what ``--json`` saves)."""
-    width, height = (int(v) for v in args.size.lower().split("x"))
-    video, truth = cached_dive(width, height, args.duration, fps=args.fps, seed=args.seed, cache=args.cache)
-    load_before = _load()
-    busy_before, ours_before = _cpu_seconds()
-    start = time.perf_counter()
-    rounds = []
-    with tempfile.TemporaryDirectory(prefix="pgv-bench-") as tmp:
-        for k in range(args.rounds):
-            n_decode, s_decode = measure_decode(video)
-            n_klt, s_klt = measure_klt(video, corners=args.corners, redetect=args.redetect)
-            n_pgv, s_pgv, timings = measure_pgv(video, Path(tmp) / f"run{k}", args.prefetch)
-            rounds.append({
-                "decode_fps": n_decode / s_decode,
-                "klt_fps": n_klt / s_klt,
-                "pgv_fps": n_pgv / s_pgv,
-                "frames": n_pgv,
-                "timings": timings,
-            })
-            print(f"round {k + 1}: decode {rounds[-1]['decode_fps']:.1f}, KLT {rounds[-1]['klt_fps']:.1f}, "
-                  f"pgv {rounds[-1]['pgv_fps']:.1f} frames/s", file=sys.stderr, flush=True)
-        busy, ours = (after - before for after, before in zip(_cpu_seconds(), (busy_before, ours_before), strict=True))
-        others = max(0.0, busy - ours) / (time.perf_counter() - start)  # CPUs' worth used by other processes
-        median_round = sorted(range(args.rounds), key=lambda i: rounds[i]["pgv_fps"])[args.rounds // 2]
-        dive_accuracy = accuracy(Path(tmp) / f"run{median_round}", truth)
-        analyze_video(SAMPLE, Path(tmp) / "sample", AnalysisParams(), force=True)
-        sample_accuracy = accuracy(Path(tmp) / "sample", truth_path_for(SAMPLE))
-    return {
-        "video": video.name,
-        "size": [width, height],
-        "frames": rounds[0]["frames"],
-        "cpus": os.cpu_count(),
-        "load_before": load_before,
-        "load_after": _load(),
-        "other_processes_cpus": others,
-        "rounds": rounds,
-        "decode_fps": statistics.median(r["decode_fps"] for r in rounds),
-        "klt_fps": statistics.median(r["klt_fps"] for r in rounds),
-        "pgv_fps": statistics.median(r["pgv_fps"] for r in rounds),
-        "pgv_vs_decode": statistics.median(r["pgv_fps"] / r["decode_fps"] for r in rounds),
-        "pgv_vs_klt": statistics.median(r["pgv_fps"] / r["klt_fps"] for r in rounds),
-        "stages_ms": _stages_ms(rounds[median_round]["timings"], rounds[median_round]["frames"]),
-        "prefetch": rounds[median_round]["timings"]["prefetch"],
-        "accuracy": {"dive": dive_accuracy, "sample": sample_accuracy},
-    }
-
-
-def _stages_ms(timings: dict[str, Any], frames: int) -> dict[str, float]:
-    """Milliseconds per frame of each manifest timing, plus what no stage accounts for and the wall total.
-
-    Decode and prepare ran in the background (a thread or the decoding process, see ``pgv.run``), and with
-    the decoding process part of attention and superpixels ran there too: ``attention_s`` and ``superpixels_s``
-    here are what ran in the analysis, ``*_ahead_s`` what ran in the decoding process.
+    With a decoding process, decode, prepare and the ``*_ahead_s`` attention ran there, beside the analysis:
+    ``attention_s`` and ``superpixels_s`` here are what ran in the analysis itself.
     """
-    seconds = {**timings, **timings.get("prefetch", {})}
-    for stage in ("attention", "superpixels"):  # the manifest's stage times are those of both processes
+    timings, prefetch = manifest["timings"], manifest.get("prefetch", {})
+    frames = manifest["counts"]["frames_analyzed"]
+    seconds = {**timings, **{k: v for k, v in prefetch.items() if k.endswith("_s")}}
+    for stage in ("attention", "superpixels"):
         seconds[f"{stage}_s"] -= seconds.get(f"{stage}_ahead_s", 0.0)
     stages = {key: 1e3 * seconds[key] / frames for key in STAGES if key in seconds}
     total = 1e3 * timings["total_s"] / frames
-    background = _background(timings.get("prefetch", {}).get("mode"))
+    background = set() if prefetch.get("mode") == "none" else _BACKGROUND
     stages["other_s"] = total - sum(v for k, v in stages.items() if k not in background)
     stages["total_s"] = total
     return stages
 
 
-def _background(mode: str | None) -> set[str]:
-    """Stages that ran beside the analysis (in the decoding thread or process), not in its loop."""
-    return set() if mode == "none" else {"decode_s", "prepare_s", "attention_ahead_s", "superpixels_ahead_s"}
+def _videos(args: argparse.Namespace) -> list[dict[str, Any]]:
+    """The generated dive (with its truth) and the real clips found, as dicts of name, path, size, kind."""
+    width, height = (int(v) for v in args.size.lower().split("x"))
+    dive, truth = cached_dive(width, height, args.duration, fps=args.fps, seed=args.seed, cache=args.cache)
+    videos = [{"name": dive.name, "path": dive, "truth": truth, "kind": "synthetic"}]
+    if REAL_DIR.is_dir() and not args.no_real:
+        videos += [{"name": p.name, "path": p, "truth": None, "kind": "real"} for p in sorted(REAL_DIR.glob("*.mp4"))]
+    for video in videos:
+        capture = cv2.VideoCapture(str(video["path"]), cv2.CAP_FFMPEG)
+        video["size"] = [int(capture.get(cv2.CAP_PROP_FRAME_WIDTH)), int(capture.get(cv2.CAP_PROP_FRAME_HEIGHT))]
+        capture.release()
+    return videos
 
 
-_WHERE = {
-    "process": "in a forked process, which attended {attended} of the {frames} frames",
-    "thread": "in a background thread",
-    "none": "in the analysis loop",
-}
+def _target(video: dict[str, Any]) -> float | None:
+    if video["kind"] == "synthetic":
+        return TARGET_SYNTHETIC
+    return TARGET_REAL if video["size"][0] >= REAL_MIN_WIDTH else None
 
 
-def _verdict(value: float, target: float) -> str:
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    """Every measurement of the module docstring; returns the results (also what ``--json`` saves)."""
+    videos = _videos(args)
+    load_before = _load()
+    rounds: dict[str, list[dict[str, Any]]] = {v["name"]: [] for v in videos}
+    manifests: dict[str, list[dict[str, Any]]] = {v["name"]: [] for v in videos}
+    with tempfile.TemporaryDirectory(prefix="pgv-bench-") as tmp:
+        for k in range(args.rounds):
+            for video in videos:
+                path, name = video["path"], video["name"]
+                n_decode, s_decode = measure_decode(path)
+                n_process, s_process = measure_decode_process(path)
+                n_pgv, s_pgv, manifest = measure_command(path, Path(tmp) / f"{path.stem}_{k}")
+                row = {
+                    "decode_fps": n_decode / s_decode,
+                    "decode_process_fps": n_process / s_process,
+                    "command_fps": n_pgv / s_pgv,
+                    "internal_fps": n_pgv / manifest["timings"]["total_s"],
+                    "frames": n_pgv,
+                    "command_s": s_pgv,
+                }
+                if video["kind"] == "synthetic":
+                    n_klt, s_klt = measure_klt(path)
+                    row["klt_fps"] = n_klt / s_klt
+                rounds[name].append(row)
+                manifests[name].append(manifest)
+                print(f"round {k + 1} {name}: decode {row['decode_fps']:.1f}, decode process "
+                      f"{row['decode_process_fps']:.1f}, pgv command {row['command_fps']:.1f}, internal "
+                      f"{row['internal_fps']:.1f} frames/s", file=sys.stderr, flush=True)
+        results = []
+        for video in videos:
+            name, rows = video["name"], rounds[video["name"]]
+            median_round = sorted(range(len(rows)), key=lambda i: rows[i]["command_s"])[len(rows) // 2]
+            entry = {
+                "name": name,
+                "kind": video["kind"],
+                "size": video["size"],
+                "frames": rows[0]["frames"],
+                "target": _target(video),
+                "rounds": rows,
+                **{f"{key}": statistics.median(r[key] for r in rows) for key in rows[0] if key.endswith("_fps")},
+                "command_vs_decode": statistics.median(r["command_fps"] / r["decode_fps"] for r in rows),
+                "command_vs_decode_process": statistics.median(
+                    r["command_fps"] / r["decode_process_fps"] for r in rows
+                ),
+                "internal_vs_decode": statistics.median(r["internal_fps"] / r["decode_fps"] for r in rows),
+                "stages_ms": _stages_ms(manifests[name][median_round]),
+                "prefetch": manifests[name][median_round].get("prefetch", {}),
+            }
+            if "klt_fps" in rows[0]:
+                entry["internal_vs_klt"] = statistics.median(r["internal_fps"] / r["klt_fps"] for r in rows)
+            if video["truth"] is not None:
+                entry["accuracy"] = accuracy(Path(tmp) / f"{video['path'].stem}_{median_round}", video["truth"])
+            results.append(entry)
+        sample_accuracy = {}
+        if not args.no_accuracy:
+            from pgv.synthetic.truth import truth_path_for
+
+            measure_command(SAMPLE, Path(tmp) / "sample")
+            sample_accuracy = accuracy(Path(tmp) / "sample", truth_path_for(SAMPLE))
+    return {
+        "cpus": os.cpu_count(),
+        "rounds": args.rounds,
+        "load_before": load_before,
+        "load_after": _load(),
+        "videos": results,
+        "sample_accuracy": sample_accuracy,
+    }
+
+
+def _verdict(value: float, target: float | None) -> str:
+    if target is None:
+        return f"{value:.2f} (no target: narrower than {REAL_MIN_WIDTH} px)"
     return f"{value:.2f} (target >= {target:.2f}: {'met' if value >= target else 'MISSED'})"
 
 
 def report(results: dict[str, Any], before: dict[str, Any] | None) -> str:
-    """The printed report; with ``before``, the saved run's numbers in a column beside."""
-    w, h = results["size"]
+    """The printed report; with ``before``, the saved run's figures beside (matched by video name)."""
+    previous = {v["name"]: v for v in before["videos"]} if before else {}
     lines = [
-        f"pgv throughput: {results['video']} ({w}x{h}, {results['frames']} frames), {len(results['rounds'])} rounds, "
-        f"{results['cpus']} CPUs, load average {results['load_before']} before, {results['load_after']} after;",
-        f"other processes used {results['other_processes_cpus']:.2f} of the {results['cpus']} CPUs during the rounds",
-        "",
-        f"{'round':>6} {'decode fps':>11} {'KLT fps':>9} {'pgv fps':>9} {'pgv/decode':>11} {'pgv/KLT':>9}",
+        f"pgv analyze, whole command: {results['rounds']} rounds, {results['cpus']} CPUs, load average "
+        f"{results['load_before']} before, {results['load_after']} after",
     ]
-    for k, r in enumerate(results["rounds"], 1):
-        lines.append(f"{k:>6} {r['decode_fps']:11.1f} {r['klt_fps']:9.1f} {r['pgv_fps']:9.1f} "
-                     f"{r['pgv_fps'] / r['decode_fps']:11.2f} {r['pgv_fps'] / r['klt_fps']:9.2f}")
-    lines += [
-        f"{'median':>6} {results['decode_fps']:11.1f} {results['klt_fps']:9.1f} {results['pgv_fps']:9.1f} "
-        f"{results['pgv_vs_decode']:11.2f} {results['pgv_vs_klt']:9.2f}",
-        "",
-        f"pgv / decode: {_verdict(results['pgv_vs_decode'], TARGET_VS_DECODE)}",
-        f"pgv / KLT:    {_verdict(results['pgv_vs_klt'], TARGET_VS_KLT)}",
-    ]
-    if before is not None:
-        lines.append(f"before: pgv {before['pgv_fps']:.1f} frames/s, pgv/decode {before['pgv_vs_decode']:.2f}, "
-                     f"pgv/KLT {before['pgv_vs_klt']:.2f} (load average {before['load_before']})")
-    names = {
-        **STAGES,
-        "other_s": "other (run set-up, frame loop, commit)",
-        "total_s": "total (wall)",
-    }
-    prefetch = results.get("prefetch", {})
-    names.update({key: names[key] + " [background]" for key in _background(prefetch.get("mode"))})
-    where = _WHERE.get(prefetch.get("mode"), "?").format(
-        attended=prefetch.get("frames_attended_ahead", 0), frames=results["frames"]
-    )
-    lines += ["", f"pgv time per frame by stage, ms (round with the median pgv frames/s; decoding {where}):"]
-    lines.append(f"  {'stage':<52} {'after':>7}" + (f" {'before':>7}" if before else ""))
-    for key, value in results["stages_ms"].items():
-        old = "" if before is None else f" {before['stages_ms'].get(key, math.nan):7.2f}"
-        lines.append(f"  {names.get(key, key):<52} {value:7.2f}{old}")
+    for v in results["videos"]:
+        w, h = v["size"]
+        old = previous.get(v["name"])
+        lines += [
+            "",
+            f"{v['name']} ({v['kind']}, {w}x{h}, {v['frames']} frames)",
+            f"  {'round':>6} {'decode':>8} {'decode proc':>12} {'command':>8} {'internal':>9} {'cmd/decode':>11}",
+        ]
+        for k, r in enumerate(v["rounds"], 1):
+            lines.append(f"  {k:>6} {r['decode_fps']:8.1f} {r['decode_process_fps']:12.1f} {r['command_fps']:8.1f} "
+                         f"{r['internal_fps']:9.1f} {r['command_fps'] / r['decode_fps']:11.2f}")
+        lines += [
+            f"  {'median':>6} {v['decode_fps']:8.1f} {v['decode_process_fps']:12.1f} {v['command_fps']:8.1f} "
+            f"{v['internal_fps']:9.1f} {v['command_vs_decode']:11.2f}   (frames/s)",
+            f"  command / decode:         {_verdict(v['command_vs_decode'], v['target'])}",
+            f"  command / decode process: {v['command_vs_decode_process']:.2f}",
+            f"  internal / decode:        {v['internal_vs_decode']:.2f}",
+        ]
+        if "internal_vs_klt" in v:
+            lines.append(f"  internal / KLT ({v['klt_fps']:.1f} frames/s): "
+                         f"{_verdict(v['internal_vs_klt'], TARGET_VS_KLT)}")
+        if old:
+            lines.append(f"  before: decode {old['decode_fps']:.1f}, command {old['command_fps']:.1f}, internal "
+                         f"{old['internal_fps']:.1f} frames/s; command / decode {old['command_vs_decode']:.2f}, "
+                         f"internal / decode {old['internal_vs_decode']:.2f}")
+        prefetch = v["prefetch"]
+        lines.append(f"  ms per frame by stage (round with the median command time; decoding: "
+                     f"{prefetch.get('mode', '?')}, {prefetch.get('frames_attended_ahead', 0)} frames attended "
+                     f"there):")
+        names = {**STAGES, "other_s": "other (run set-up, frame loop, commit)", "total_s": "total (internal, wall)"}
+        background = set() if prefetch.get("mode") == "none" else _BACKGROUND
+        for key, value in v["stages_ms"].items():
+            label = names.get(key, key) + (" [decoding process]" if key in background else "")
+            was = f" {old['stages_ms'].get(key, math.nan):7.2f}" if old else ""
+            lines.append(f"    {label:<58} {value:7.2f}{was}")
     lines += ["", f"accuracy (segments 2 and 3 need >= {ON_TARGET_MIN:.0%} on target and a median "
               f"{DRIFT_LAG}-frame drift <= {DRIFT_MEDIAN_MAX_PX:g} px):"]
-    lines.append(f"  {'':<32} {'on target':>10} {'drift px':>9}" + (f" {'before':>10} {'before':>9}" if before else ""))
-    for name, label in (("dive", "benchmark dive"), ("sample", "sample reef_approach")):
-        for segment, values in results["accuracy"][name].items():
-            row = f"  {label + ' segment ' + segment:<32} {values['on_target']:10.1%} {values['drift_px']:9.2f}"
-            if before is not None:
-                old = before["accuracy"][name].get(segment, {"on_target": math.nan, "drift_px": math.nan})
-                row += f" {old['on_target']:10.1%} {old['drift_px']:9.2f}"
+    tables = [(f"{v['name']}", v.get("accuracy", {}), previous.get(v["name"], {}).get("accuracy", {}))
+              for v in results["videos"] if "accuracy" in v]
+    tables.append(("sample reef_approach", results["sample_accuracy"], (before or {}).get("sample_accuracy", {})))
+    for label, table, old_table in tables:
+        for segment, values in table.items():
+            row = f"  {label + ' segment ' + segment:<56} {values['on_target']:7.1%} {values['drift_px']:6.2f} px"
+            if segment in old_table:
+                row += f"   before {old_table[segment]['on_target']:7.1%} {old_table[segment]['drift_px']:6.2f} px"
             lines.append(row)
     return "\n".join(lines)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--size", default="1280x720", help="dive frame size WIDTHxHEIGHT (default 1280x720)")
-    parser.add_argument("--duration", type=float, default=20.0, help="dive length, seconds (default 20)")
-    parser.add_argument("--fps", type=float, default=20.0, help="dive frame rate (default 20)")
-    parser.add_argument("--seed", type=int, default=3, help="dive seed (default 3)")
-    parser.add_argument("--rounds", type=int, default=3, help="interleaved measurement rounds (default 3)")
-    parser.add_argument("--corners", type=int, default=300, help="KLT corners (default 300)")
-    parser.add_argument("--redetect", type=int, default=10, help="KLT re-detection interval, frames (default 10)")
+    parser.add_argument("--size", default="1280x720", help="generated dive frame size WIDTHxHEIGHT (default 1280x720)")
+    parser.add_argument("--duration", type=float, default=20.0, help="generated dive length, seconds (default 20)")
+    parser.add_argument("--fps", type=float, default=30.0, help="generated dive frame rate (default 30)")
+    parser.add_argument("--seed", type=int, default=21, help="generated dive seed (default 21)")
+    parser.add_argument("--rounds", type=int, default=5, help="interleaved measurement rounds (default 5)")
     parser.add_argument("--cache", type=Path, default=DEFAULT_CACHE, help=f"dive cache (default {DEFAULT_CACHE})")
-    parser.add_argument("--prefetch", choices=("auto", "process", "thread", "none"), default="auto",
-                        help="where pgv decodes ahead (pgv.run.analyze_video; default auto, as pgv analyze)")
+    parser.add_argument("--no-real", action="store_true", help=f"skip the real clips of {REAL_DIR}")
+    parser.add_argument("--no-accuracy", action="store_true", help="skip the run on the bundled sample")
     parser.add_argument("--json", type=Path, help="also save the results to this JSON file")
     parser.add_argument("--before", type=Path, help="JSON of an earlier run to print beside this one")
     args = parser.parse_args()

@@ -16,7 +16,6 @@ import signal
 import threading
 import time
 from collections.abc import Callable, Iterable, Iterator
-from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -42,6 +41,7 @@ from pgv.reports.manifest import (
 from pgv.reports.overlay import OverlayWriter, result_annotation
 from pgv.reports.records import frame_rows
 from pgv.reports.tables import FOAS, OVERALL, REMOVED, SCHEMAS, SegmentTables, segment_dir_name
+from pgv.result import RunResult
 from pgv.video.forked import DecodingProcessLost, ForkPrefetcher, fork_available
 from pgv.video.prefetch import Prefetcher
 from pgv.video.source import VideoSource
@@ -50,24 +50,6 @@ __all__ = ["RunResult", "analyze_video", "camera_for", "default_run_dir"]
 
 #: Folder that ``pgv analyze`` writes into when ``--out`` is not given: ``pgv-runs/<video stem>/``.
 DEFAULT_RUNS_ROOT = Path("pgv-runs")
-
-
-@dataclass
-class RunResult:
-    """What :func:`analyze_video` did: for the command's summary and ``--json``."""
-
-    video: str
-    run_dir: str
-    status: str
-    frames: int = 0
-    seconds: float = 0.0
-    fps: float = 0.0
-    warnings: list[str] = field(default_factory=list)
-    error: str | None = None
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain dict for JSON output."""
-        return asdict(self)
 
 
 def default_run_dir(video: Path) -> Path:

@@ -9,7 +9,7 @@ from pgv.batch.job import describe, failed, run_video
 from pgv.batch.local import OnResult, one_thread_per_process
 from pgv.batch.plan import BatchPlan
 from pgv.errors import InputError, UsageError
-from pgv.run import RunResult
+from pgv.result import RunResult
 
 __all__ = ["run_dask"]
 

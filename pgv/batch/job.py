@@ -8,13 +8,10 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-import cv2
-
 from pgv.errors import Interrupted, PgvError
 from pgv.perceptibility.params import AnalysisParams
-from pgv.reports.figures import plot_run
 from pgv.reports.manifest import STATUS_FAILED
-from pgv.run import RunResult, analyze_video
+from pgv.result import RunResult
 
 __all__ = ["describe", "failed", "run_video"]
 
@@ -68,6 +65,10 @@ def run_video(
     Interrupted, KeyboardInterrupt
         When the process is interrupted (an analysis in progress then marks its run ``interrupted``).
     """
+    import cv2  # here, not at the top: the batch's parent imports this module and never analyzes
+
+    from pgv.run import analyze_video
+
     cv2.setNumThreads(1)
     start = time.perf_counter()
     try:
@@ -80,6 +81,8 @@ def run_video(
         return failed(video, run_dir, describe(exc), time.perf_counter() - start).to_dict()
     if plot:
         try:
+            from pgv.reports.figures import plot_run  # pandas and matplotlib, only for --plot
+
             plot_run(run_dir)
         except Exception as exc:
             result = replace(result, status=STATUS_FAILED, error=f"figures: {describe(exc)}")

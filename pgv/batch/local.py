@@ -16,7 +16,7 @@ from types import FrameType
 from pgv.batch.job import failed, run_video
 from pgv.batch.plan import BatchPlan, Job
 from pgv.errors import Interrupted
-from pgv.run import RunResult
+from pgv.result import RunResult
 
 __all__ = ["OnFrames", "OnResult", "one_thread_per_process", "run_local"]
 

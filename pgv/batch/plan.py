@@ -12,7 +12,7 @@ from pgv.batch import DEFAULT_PATTERNS, STATUS_SKIPPED
 from pgv.errors import InputError, UsageError
 from pgv.perceptibility.params import AnalysisParams
 from pgv.reports.manifest import STATUS_COMPLETE, file_sha256, read_manifest
-from pgv.run import RunResult
+from pgv.result import RunResult
 
 __all__ = ["BatchPlan", "BatchVideo", "Job", "completed_run", "find_videos", "plan_batch"]
 

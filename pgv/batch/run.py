@@ -19,7 +19,7 @@ from pgv.batch.plan import BatchPlan
 from pgv.errors import InputError
 from pgv.reports.manifest import STATUS_COMPLETE, STATUS_FAILED, STATUS_INTERRUPTED
 from pgv.reports.tables import BATCH_SUMMARY, format_value
-from pgv.run import RunResult
+from pgv.result import RunResult
 
 __all__ = ["BatchResult", "run_batch", "write_summary"]
 
