@@ -6,11 +6,14 @@ then SLIC superpixels (Achanta et al. 2012) on the same stretched lαβ image, t
 centroids ranked by mean saliency; the most relevant point is the first (design §4, last item).
 
 SLIC here is pgv's own vectorized implementation, because ``skimage.segmentation.slic`` costs ~0.9 ms per
-iteration on a 160 × 90 image, a large share of the per-frame budget (design §12), and this one ~0.1 ms. It is the same
-local k-means in (colour, compactness · position / step) space, seeded on a regular grid of step S; the
-processing size is rounded to a multiple of S so the grid tiles the image. SLIC compares a centre only with the
-pixels of the 2S × 2S window around it; seen from a pixel, the seeds whose windows cover it are the 2 × 2 nearest,
-so each pixel chooses among those 4 centres (pixels are grouped into blocks that share them).
+iteration on a 160 × 90 image, a large share of the per-frame budget (design §12), and this one ~0.1 ms.
+scikit-image's is the reference it is tested against (``tests/test_superpixels.py``: on the bundled sample's 128 × 72
+mask images, pgv's 2 iterations find ~95% of the boundaries of scikit-image's 10, within 1 px, with a label overlap of
+~0.78, where the seeding grid alone gives ~0.82 and ~0.69). It is the same local k-means in (colour, compactness ·
+position / step) space, seeded on a regular grid of step S; the processing size is rounded to a multiple of S so the
+grid tiles the image. SLIC compares a centre only with the pixels of the 2S × 2S window around it; seen from a pixel,
+the seeds whose windows cover it are the 2 × 2 nearest, so each pixel chooses among those 4 centres (pixels are
+grouped into blocks that share them).
 No connectivity post-processing: a superpixel smaller than ``min_area_fraction`` of a cell is a fragment and
 gives no candidate.
 

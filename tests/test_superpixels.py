@@ -2,6 +2,7 @@
 
 import dataclasses
 from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -183,3 +184,58 @@ def test_threads_analyzing_at_once_get_the_results_of_one_thread():
     for k, candidates in enumerate(together):
         for array, expected in zip(_fields(candidates), _fields(alone[k % len(frames)]), strict=True):
             assert array.tobytes() == expected.tobytes()
+
+
+def _label_overlap(labels, reference):
+    """Achievable segmentation accuracy: the fraction of pixels in the reference segment that best covers their own."""
+    n = int(reference.max()) + 1
+    joint = np.bincount((labels * n + reference).ravel(), minlength=(int(labels.max()) + 1) * n).reshape(-1, n)
+    return joint.max(axis=1).sum() / labels.size
+
+
+def _boundary_recall(reference, labels, tolerance_px=1):
+    """Fraction of the reference's boundary pixels within ``tolerance_px`` of a boundary of ``labels``."""
+    from skimage.segmentation import find_boundaries
+
+    wanted = find_boundaries(reference, mode="inner")
+    found = find_boundaries(labels, mode="inner").astype(np.uint8)
+    found = cv2.dilate(found, np.ones((2 * tolerance_px + 1,) * 2, np.uint8)) > 0
+    return (wanted & found).sum() / wanted.sum()
+
+
+def test_slic_agrees_with_scikit_image_on_the_sample_reef():
+    """pgv's SLIC against ``skimage.segmentation.slic`` on the same stretched lαβ images of the bundled sample.
+
+    The same seeds (a grid of ``n_segments`` cells), the same compactness (scikit-image rescales the image to [0, 1]
+    first, so its m is pgv's divided by the image's range), no connectivity step; scikit-image runs its default 10
+    iterations, pgv its 2. pgv's segmentation must find >= 92% of scikit-image's boundaries (within 1 px) and cover
+    it with a label overlap >= 0.74, and beat the plain grid (0 iterations) on both by a clear margin.
+    """
+    from skimage.segmentation import slic
+
+    from pgv.perceptibility.superpixels import mask_image
+    from pgv.video.source import VideoSource
+
+    attention, superpixels = AttentionParams(), SuperpixelParams()
+    sample = VideoSource(Path(__file__).resolve().parents[1] / "sample_data" / "reef_approach.mp4")
+    recalls, overlaps, grid_recalls, grid_overlaps = [], [], [], []
+    for frame in sample:
+        if frame.index % 60:
+            continue
+        mask = mask_image(frame.image, attention_params=attention, superpixel_params=superpixels)
+        lab = lab_for_attention(mask.bgr, params=attention)
+        cells = (lab.shape[0] // mask.step) * (lab.shape[1] // mask.step)
+        reference = slic(lab.astype(np.float64), n_segments=cells, compactness=superpixels.compactness / float(
+            lab.max() - lab.min()), enforce_connectivity=False, convert2lab=False, channel_axis=-1, start_label=0)
+        assert int(reference.max()) + 1 == cells  # the same grid of seeds
+        for iterations, recall, overlap in ((superpixels.n_iter, recalls, overlaps), (0, grid_recalls, grid_overlaps)):
+            labels = slic_labels(lab, step=mask.step, compactness=superpixels.compactness, n_iter=iterations)
+            recall.append(_boundary_recall(reference, labels))
+            overlap.append(_label_overlap(labels, reference))
+    assert len(recalls) == 4
+    print(f"pgv vs scikit-image SLIC: boundary recall {np.round(recalls, 3)}, label overlap {np.round(overlaps, 3)}; "
+          f"grid {np.round(grid_recalls, 3)}, {np.round(grid_overlaps, 3)}")
+    assert min(recalls) >= 0.92
+    assert min(overlaps) >= 0.74
+    assert min(np.subtract(recalls, grid_recalls)) >= 0.08
+    assert min(np.subtract(overlaps, grid_overlaps)) >= 0.05
