@@ -380,16 +380,19 @@ _Ahead = tuple[int, float, Any, PreparedFrame]
 
 
 def decoder_threads() -> int:
-    """FFmpeg threads of the decoding process: all the CPUs this process may use but one, left to the analysis.
+    """FFmpeg threads of the decoding process: one per CPU this process may use.
 
-    On 2 CPUs that is 1: a second decoding thread would only take the analysis's CPU, and FFmpeg's frame threads
-    cost ~30% more CPU per frame than decoding in one (720p MPEG-4: 2.2 against 1.7 ms).
+    Measured (``benchmarks/bench_throughput.py``, 2 CPUs): on HD frames the decoding process, which also prepares
+    each frame at full resolution, is the slower side, and with one FFmpeg thread the analysis waits for it while a
+    core idles; with two, decoding takes up that idle time. When the analysis is the slower side instead, the
+    decoding process attends frames ahead (:func:`_frames_ahead`) and the second thread costs only FFmpeg's frame
+    threading overhead, 2-7% more CPU per frame on these clips (720p MPEG-4, 1374x900 MPEG-4, 640x360 H.264).
     """
     try:
         cpus = len(os.sched_getaffinity(0))
     except (AttributeError, OSError):
         cpus = os.cpu_count() or 1
-    return max(1, cpus - 1)
+    return max(1, cpus)
 
 
 def _frames_ahead(source: VideoSource, analyzer: Analyzer, *, prefetch: str) -> Iterable[_Ahead]:
