@@ -74,7 +74,8 @@ def linear_sum_assignment(cost: ArrayLike) -> tuple[NDArray[np.intp], NDArray[np
         return np.empty(0, np.intp), np.empty(0, np.intp)
     transpose = n_cols < n_rows  # the algorithm assigns every row: it needs at least as many columns
     work = np.array(matrix.T if transpose else matrix, dtype=np.float64, order="C")
-    if np.isnan(work).any() or np.isneginf(work).any():
+    smallest = work.min()  # NaN if any is
+    if np.isnan(smallest) or smallest == -np.inf:
         raise ValueError("cost must not contain NaN or -inf")
     with np.errstate(invalid="ignore"):  # inf − inf in the reduced costs of forbidden pairs: NaN, never chosen
         col4row = _solve(work)
@@ -100,15 +101,15 @@ def _solve(cost: NDArray[np.float64]) -> NDArray[np.intp]:
     col4row = np.full(n_rows, -1, np.intp)
     row4col = np.full(n_cols, -1, np.intp)
     lowest = cost.min(axis=1)
-    tied_rows, tied_cols = np.nonzero(cost == lowest[:, None])  # row-major: each row's cheapest columns, ascending
-    starts = np.searchsorted(tied_rows, np.arange(n_rows + 1)).tolist()
-    tied = tied_cols.tolist()
+    cheapest = cost.argmin(axis=1).tolist()  # each row's first cheapest column, the one it prefers when free
+    finite = np.isfinite(lowest).tolist()
     taken: set[int] = set()
     first = n_rows
-    finite = np.isfinite(lowest).tolist()
     for row in range(n_rows):
-        j = next((c for c in tied[starts[row] : starts[row + 1]] if c not in taken), -1) if finite[row] else -1
-        if j < 0:  # (a row of forbidden pairs only: the search says the matrix is infeasible)
+        j = cheapest[row] if finite[row] else -1  # (a row of forbidden pairs only: the search says it is infeasible)
+        if j in taken:  # its other cheapest columns, in increasing order
+            j = next((c for c in np.flatnonzero(cost[row] == lowest[row]).tolist() if c not in taken), -1)
+        if j < 0:
             first = row
             break
         taken.add(j)
@@ -129,38 +130,49 @@ def _augment(
     col4row: NDArray[np.intp],
     row4col: NDArray[np.intp],
 ) -> None:
-    """Assign row ``current``: Dijkstra over the reduced costs to a free column, then the duals and the path."""
+    """Assign row ``current``: Dijkstra over the reduced costs to a free column, then the duals and the path.
+
+    The search scans the columns not reached yet in an order of its own (from the last column; a reached column
+    swaps places with the last one of the order and leaves it), which decides ties: it moves to the first column at
+    the lowest distance in that order, or to the last such column that is still free (a new sink). Here every step
+    works on whole rows, the reached columns masked, and ``rank`` keeps each column's place in that order.
+    """
     n_rows, n_cols = cost.shape
     shortest = np.full(n_cols, np.inf)
     rows_seen = np.zeros(n_rows, bool)
     cols_seen = np.zeros(n_cols, bool)
-    # Columns not reached yet, in the order the search scans them (reversed: a constant matrix gives the identity);
-    # a reached column is swapped with the last one and dropped.
-    remaining = np.arange(n_cols - 1, -1, -1, dtype=np.intp)
+    order = list(range(n_cols - 1, -1, -1))  # the scan order of the columns not reached yet
+    rank = list(order)  # rank[j]: place of column j in ``order`` (at first n − 1 − j, as order[j] is)
+    free_cols = row4col == -1
     i, min_value, sink = current, 0.0, -1
     while sink < 0:
         rows_seen[i] = True
-        reduced = min_value + cost[i, remaining] - u[i] - v[remaining]
-        better = reduced < shortest[remaining]
-        path[remaining[better]] = i
-        shortest[remaining[better]] = reduced[better]
-        values = shortest[remaining]
+        reduced = min_value + cost[i] - u[i] - v
+        better = reduced < shortest
+        better &= ~cols_seen
+        np.copyto(path, i, where=better)
+        np.copyto(shortest, reduced, where=better)
+        values = np.where(cols_seen, np.inf, shortest)
         lowest = values.min()
         if lowest == np.inf:
             raise ValueError("cost matrix is infeasible: no complete assignment of finite cost")
-        # The first column at the lowest distance, or the last of those that is still free (a new sink).
         at_lowest = values == lowest
-        free = np.flatnonzero(at_lowest & (row4col[remaining] == -1))
-        index = int(free[-1]) if free.size else int(np.flatnonzero(at_lowest)[0])
+        at_lowest &= ~cols_seen
+        tied = np.flatnonzero(at_lowest).tolist()
+        if len(tied) == 1:
+            j = tied[0]
+        else:
+            free = [c for c in tied if free_cols[c]]
+            j = max(free, key=rank.__getitem__) if free else min(tied, key=rank.__getitem__)
         min_value = float(lowest)
-        j = int(remaining[index])
         if row4col[j] == -1:
             sink = j
         else:
             i = int(row4col[j])
         cols_seen[j] = True
-        remaining[index] = remaining[-1]
-        remaining = remaining[:-1]
+        place, last = rank[j], order[-1]  # j leaves the order; the last column takes its place
+        order[place], rank[last] = last, place
+        order.pop()
     u[current] += min_value
     others = rows_seen.copy()
     others[current] = False
