@@ -38,13 +38,15 @@ def euclidean_distances(a: ArrayLike, b: ArrayLike) -> NDArray[np.float64]:
     (n, m) ndarray, float64
         ``sqrt(Σ_k (a_ik − b_jk)²)``, the squares added in order of ``k`` in float64 (as ``cdist`` does).
     """
-    a = np.asarray(a, dtype=np.float64)
-    b = np.asarray(b, dtype=np.float64)
-    difference = a[:, None, :] - b[None, :, :]
-    np.multiply(difference, difference, out=difference)
-    total = difference[:, :, 0].copy()
-    for k in range(1, difference.shape[2]):
-        total += difference[:, :, k]
+    # Column by column: numpy is slow on a short trailing axis, and this adds the squares in cdist's order.
+    a_columns = np.asarray(a, dtype=np.float64).T[:, :, None]
+    b_columns = np.asarray(b, dtype=np.float64).T[:, None, :]
+    total = a_columns[0] - b_columns[0]
+    total *= total
+    for k in range(1, a_columns.shape[0]):
+        difference = a_columns[k] - b_columns[k]
+        difference *= difference
+        total += difference
     return np.sqrt(total, out=total)
 
 
