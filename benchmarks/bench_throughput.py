@@ -20,8 +20,9 @@ decode (targets: >= 0.8 on the generated dive, >= 0.6 on real clips at least 128
 internal / decode and, for the generated dive, internal / KLT (design §12: >= 1.0); where the time goes, per stage, in
 the round with the median command time (from ``run.json``); and the accuracy of the analysis on the generated dive
 and on the bundled sample (on-target fraction and median 10-frame drift per segment; acceptance: segments 2 and 3 at
-least 90% and at most 3 px). ``--json`` saves the results; ``--before`` prints a saved run's beside them (e.g. one
-made with the code before a change: run this script from that checkout).
+least 90% and at most 3 px). ``--baseline-python`` also times, in the same rounds, the command of the pgv installed
+for another interpreter (the code before a change, in its own checkout and environment): before and after under the
+same load. ``--json`` saves the results; ``--before`` prints a saved run's beside them.
 
 Usage::
 
@@ -126,9 +127,12 @@ def measure_klt(video: Path, *, corners: int = 300, redetect: int = 10) -> tuple
     return frames, time.perf_counter() - start
 
 
-def measure_command(video: Path, run_dir: Path) -> tuple[int, float, dict[str, Any]]:
-    """Frames, seconds from process start to exit, and the manifest of one ``pgv analyze`` command."""
-    command = [sys.executable, "-m", "pgv", "analyze", str(video), "--out", str(run_dir), "--force", "--quiet"]
+def measure_command(video: Path, run_dir: Path, python: str = sys.executable) -> tuple[int, float, dict[str, Any]]:
+    """Frames, seconds from process start to exit, and the manifest of one ``pgv analyze`` command.
+
+    ``python`` is the interpreter that runs ``-m pgv``: another checkout's environment measures that code.
+    """
+    command = [python, "-m", "pgv", "analyze", str(video), "--out", str(run_dir), "--force", "--quiet"]
     start = time.perf_counter()
     proc = subprocess.run(command, capture_output=True, text=True, check=False, cwd=run_dir.parent)
     seconds = time.perf_counter() - start
@@ -228,6 +232,11 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                 if video["kind"] == "synthetic":
                     n_klt, s_klt = measure_klt(path)
                     row["klt_fps"] = n_klt / s_klt
+                if args.baseline_python:
+                    n_old, s_old, old = measure_command(path, Path(tmp) / f"{path.stem}_{k}_baseline",
+                                                        args.baseline_python)
+                    row["baseline_command_fps"] = n_old / s_old
+                    row["baseline_internal_fps"] = n_old / old["timings"]["total_s"]
                 rounds[name].append(row)
                 manifests[name].append(manifest)
                 print(f"round {k + 1} {name}: decode {row['decode_fps']:.1f}, decode process "
@@ -253,6 +262,13 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                 "stages_ms": _stages_ms(manifests[name][median_round]),
                 "prefetch": manifests[name][median_round].get("prefetch", {}),
             }
+            if "baseline_command_fps" in rows[0]:
+                entry["baseline_command_vs_decode"] = statistics.median(
+                    r["baseline_command_fps"] / r["decode_fps"] for r in rows
+                )
+                entry["baseline_internal_vs_decode"] = statistics.median(
+                    r["baseline_internal_fps"] / r["decode_fps"] for r in rows
+                )
             if "klt_fps" in rows[0]:
                 entry["internal_vs_klt"] = statistics.median(r["internal_fps"] / r["klt_fps"] for r in rows)
             if video["truth"] is not None:
@@ -267,6 +283,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     return {
         "cpus": os.cpu_count(),
         "rounds": args.rounds,
+        "baseline_python": args.baseline_python,
         "load_before": load_before,
         "load_after": _load(),
         "videos": results,
@@ -308,6 +325,11 @@ def report(results: dict[str, Any], before: dict[str, Any] | None) -> str:
         if "internal_vs_klt" in v:
             lines.append(f"  internal / KLT ({v['klt_fps']:.1f} frames/s): "
                          f"{_verdict(v['internal_vs_klt'], TARGET_VS_KLT)}")
+        if "baseline_command_vs_decode" in v:
+            lines.append(f"  baseline ({results['baseline_python']}), same rounds: command "
+                         f"{v['baseline_command_fps']:.1f}, internal {v['baseline_internal_fps']:.1f} frames/s; "
+                         f"command / decode {v['baseline_command_vs_decode']:.2f}, internal / decode "
+                         f"{v['baseline_internal_vs_decode']:.2f}")
         if old:
             lines.append(f"  before: decode {old['decode_fps']:.1f}, command {old['command_fps']:.1f}, internal "
                          f"{old['internal_fps']:.1f} frames/s; command / decode {old['command_vs_decode']:.2f}, "
@@ -346,6 +368,8 @@ def main() -> None:
     parser.add_argument("--cache", type=Path, default=DEFAULT_CACHE, help=f"dive cache (default {DEFAULT_CACHE})")
     parser.add_argument("--no-real", action="store_true", help=f"skip the real clips of {REAL_DIR}")
     parser.add_argument("--no-accuracy", action="store_true", help="skip the run on the bundled sample")
+    parser.add_argument("--baseline-python", metavar="PYTHON", help="also time the command of the pgv installed "
+                        "for this interpreter (e.g. another checkout's .venv/bin/python) in the same rounds")
     parser.add_argument("--json", type=Path, help="also save the results to this JSON file")
     parser.add_argument("--before", type=Path, help="JSON of an earlier run to print beside this one")
     args = parser.parse_args()
