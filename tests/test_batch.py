@@ -357,3 +357,17 @@ def test_command_line_mistakes_are_one_line_errors(first, tmp_path, dives):
     config.write_text("[batch]\nworkers = 2\n", encoding="utf-8")
     assert "unknown option(s) workers" in one_error_line(batch(archive, "--out", out, "--config", config), 2)
     assert not out.exists()
+
+
+def test_planning_and_running_a_batch_import_nothing_heavy():
+    """A rerun of a finished batch only reads manifests: the plan, the pool and the summary import no numpy, no OpenCV
+    and not the analysis (the workers import those when they analyze)."""
+    code = (
+        "import sys\n"
+        "import pgv.batch.plan, pgv.batch.run, pgv.batch.local, pgv.batch.job\n"
+        "heavy = sorted(m for m in ('numpy', 'cv2', 'scipy', 'pandas', 'matplotlib', 'pgv.run',\n"
+        "               'pgv.perceptibility.pipeline') if m in sys.modules)\n"
+        "print(','.join(heavy))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == ""
