@@ -409,7 +409,8 @@ def _frames_ahead(source: VideoSource, analyzer: Analyzer, *, prefetch: str) -> 
     # them holds into the child, so "auto" forks only a single-threaded process.
     alone = threading.active_count() == 1
     in_turn = ((f.index, f.time_s, f.image, analyzer.prepare(f.image, position)) for position, f in enumerate(source))
-    if prefetch == "none":  # decode and prepare in the loop itself
+    if prefetch == "none":  # decode and prepare in the loop itself, on one core: FFmpeg too (its default is one
+        source.decoder_threads = 1  # thread per CPU, which a batch's workers, one per core, would fight over)
         return in_turn
     if prefetch == "thread" or not fork_available() or (prefetch == "auto" and not alone):
         return Prefetcher(in_turn)
