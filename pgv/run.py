@@ -386,7 +386,8 @@ def decoder_threads() -> int:
     each frame at full resolution, is the slower side, and with one FFmpeg thread the analysis waits for it while a
     core idles; with two, decoding takes up that idle time. When the analysis is the slower side instead, the
     decoding process attends frames ahead (:func:`_frames_ahead`) and the second thread costs only FFmpeg's frame
-    threading overhead, 2-7% more CPU per frame on these clips (720p MPEG-4, 1374x900 MPEG-4, 640x360 H.264).
+    threading overhead, 2-30% more CPU per frame on these clips (720p MPEG-4, 1374x900 MPEG-4, 640x360 H.264; measured
+    under load, so noisy).
     """
     try:
         cpus = len(os.sched_getaffinity(0))
