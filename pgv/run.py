@@ -20,7 +20,6 @@ import signal
 import threading
 import time
 from collections.abc import Callable, Iterable, Iterator
-from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -47,6 +46,8 @@ from pgv.reports.manifest import (
 )
 from pgv.reports.overlay import OverlayWriter, result_annotation
 from pgv.reports.tables import FOAS, REMOVED, SCHEMAS, SegmentTables, segment_dir_name
+from pgv.reports.tally import RunTally
+from pgv.result import RunResult
 from pgv.video.forked import DecodingProcessLost, ForkPrefetcher, fork_available
 from pgv.video.prefetch import Prefetcher
 from pgv.video.source import VideoSource
@@ -56,24 +57,6 @@ __all__ = ["RunResult", "analyze_video", "camera_for", "default_run_dir"]
 
 #: Folder that ``pgv analyze`` writes into when ``--out`` is not given: ``pgv-runs/<video stem>/``.
 DEFAULT_RUNS_ROOT = Path("pgv-runs")
-
-
-@dataclass
-class RunResult:
-    """What :func:`analyze_video` did: for the command's summary and ``--json``."""
-
-    video: str
-    run_dir: str
-    status: str
-    frames: int = 0
-    seconds: float = 0.0
-    fps: float = 0.0
-    warnings: list[str] = field(default_factory=list)
-    error: str | None = None
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain dict for JSON output."""
-        return asdict(self)
 
 
 def default_run_dir(video: Path) -> Path:
@@ -391,6 +374,7 @@ def _analyze(
     frames = _frames_ahead(source, analyzer, prefetch=prefetch)
     unit = {"rot2": "px^2", "yaw": "px"}.get(params.task, "px^m")
     write_s = 0.0
+    tally = RunTally()  # the run's key figures, for run.json's results (what a batch summary reads)
     held = _HeldSignals()
     outputs: _Outputs | None = None
     try:
@@ -410,8 +394,9 @@ def _analyze(
                     if ovl is not None:
                         ovl.write(frame, **result_annotation(result, (camera.cx, camera.cy), unit=unit))
                     write_s += time.perf_counter() - t0
-                    record.add(result.segment, time_s, result.classified, written[FOAS.file_name],
-                               written[REMOVED.file_name])
+                    record.add(result.segment, time_s, result.classified, len(written[FOAS.file_name]),
+                               len(written[REMOVED.file_name]))
+                    tally.add(written)
                     if on_progress is not None:
                         on_progress(record.counts["frames_analyzed"], expected)
                 if record.counts["frames_analyzed"] == 0:
@@ -441,6 +426,7 @@ def _analyze(
             record.manifest["input"].update(
                 decode_failures=source.decode_failures, frames_decoded=source.frames_decoded
             )
+            record.manifest["results"] = tally.figures()
             seconds = record.finish(STATUS_COMPLETE, timings=timings)
         except BaseException as exc:
             if outputs is not None:
@@ -498,16 +484,20 @@ _Ahead = tuple[int, float, Any, PreparedFrame]
 
 
 def decoder_threads() -> int:
-    """FFmpeg threads of the decoding process: all the CPUs this process may use but one, left to the analysis.
+    """FFmpeg threads of the decoding process: one per CPU this process may use.
 
-    On 2 CPUs that is 1: a second decoding thread would only take the analysis's CPU, and FFmpeg's frame threads
-    cost ~30% more CPU per frame than decoding in one (720p MPEG-4: 2.2 against 1.7 ms).
+    Measured (``benchmarks/bench_throughput.py``, 2 CPUs): on HD frames the decoding process, which also prepares
+    each frame at full resolution, is the slower side, and with one FFmpeg thread the analysis waits for it while a
+    core idles; with two, decoding takes up that idle time. When the analysis is the slower side instead, the
+    decoding process attends frames ahead (:func:`_frames_ahead`) and the second thread costs only FFmpeg's frame
+    threading overhead, 2-30% more CPU per frame on these clips (720p MPEG-4, 1374x900 MPEG-4, 640x360 H.264; measured
+    under load, so noisy).
     """
     try:
         cpus = len(os.sched_getaffinity(0))
     except (AttributeError, OSError):
         cpus = os.cpu_count() or 1
-    return max(1, cpus - 1)
+    return max(1, cpus)
 
 
 def _frames_ahead(source: VideoSource, analyzer: Analyzer, *, prefetch: str) -> Iterable[_Ahead]:
@@ -524,7 +514,8 @@ def _frames_ahead(source: VideoSource, analyzer: Analyzer, *, prefetch: str) -> 
     # them holds into the child, so "auto" forks only a single-threaded process.
     alone = threading.active_count() == 1
     in_turn = ((f.index, f.time_s, f.image, analyzer.prepare(f.image, position)) for position, f in enumerate(source))
-    if prefetch == "none":  # decode and prepare in the loop itself
+    if prefetch == "none":  # decode and prepare in the loop itself, on one core: FFmpeg too (its default is one
+        source.decoder_threads = 1  # thread per CPU, which a batch's workers, one per core, would fight over)
         return in_turn
     if prefetch == "thread" or not fork_available() or (prefetch == "auto" and not alone):
         return Prefetcher(in_turn)

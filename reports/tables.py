@@ -298,13 +298,13 @@ class SegmentTables:
         cols = schema.columns
         self._append(schema, [[format_value(row[c.name], c.fmt) for c in cols] for row in rows])
 
-    def write_frame(self, result: FrameResult) -> dict[str, int]:
-        """Append the rows of one analyzed frame to the three tables; returns the rows written per file name."""
+    def write_frame(self, result: FrameResult) -> dict[str, list[list[str]]]:
+        """Append the rows of one analyzed frame to the three tables; returns them, formatted, per file name."""
         written = {}
         for schema in SCHEMAS:
             rows = schema.frame_rows(result)
             self._append(schema, rows)
-            written[schema.file_name] = len(rows)
+            written[schema.file_name] = rows
         return written
 
     def _append(self, schema: Schema, cells: list[list[str]]) -> None:

@@ -11,6 +11,7 @@ import pytest
 
 import pgv
 import pgv.perceptibility
+from pgv.reports.keyfigures import run_figures
 
 SAMPLE = Path(__file__).resolve().parents[1] / "sample_data" / "reef_approach.mp4"
 
@@ -29,6 +30,8 @@ def test_analyze_returns_the_run_that_load_run_reads(tmp_path):
         pd.testing.assert_frame_equal(getattr(run, name), getattr(again, name))
     per_segment = pd.concat([s.foas for s in again.segments.values()], ignore_index=True)
     pd.testing.assert_frame_equal(again.foas.drop(columns="segment"), per_segment)
+    # the key figures run.json records while the rows are written are those read back from the tables
+    assert run.manifest["results"] == run_figures(run).to_dict()
 
 
 def test_analyze_refuses_an_unknown_option(tmp_path):

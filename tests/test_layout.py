@@ -18,7 +18,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 #: Folder of each subpackage in the checkout (pyproject.toml's package-dir).
 FOLDERS = {"pgv.cli": ROOT / "cli", "pgv.perceptibility": ROOT / "perceptibility", "pgv.reports": ROOT / "reports"}
-FOUNDATION = {"pgv.errors", "pgv.atomic", "pgv.signals", "pgv._lazy", "pgv._version"}
+FOUNDATION = {"pgv.errors", "pgv.atomic", "pgv.signals", "pgv.lock", "pgv._lazy", "pgv._version"}
 #: Subsystem -> the subsystems it may import (its own always).
 MAY_IMPORT = {
     "foundation": set(),
@@ -45,7 +45,7 @@ def subsystem(module: str) -> str:
     if module in ("pgv", "pgv.__main__"):
         return "package"
     part = module.split(".")[1]
-    return {"run": "run", "api": "api"}.get(part, part)
+    return {"result": "run"}.get(part, part)
 
 
 def modules() -> dict[str, Path]:

@@ -13,7 +13,7 @@ from pgv.errors import InputError, UsageError
 from pgv.perceptibility.params import AnalysisParams
 from pgv.reports.layout import OVERLAY_NAME, segment_dir_name
 from pgv.reports.manifest import MANIFEST_NAME, STATUS_COMPLETE, file_sha256, read_manifest
-from pgv.run import RunResult
+from pgv.result import RunResult
 
 __all__ = ["BatchPlan", "BatchVideo", "Job", "completed_run", "find_videos", "plan_batch"]
 

@@ -20,11 +20,9 @@ from pgv.batch import STATUS_SKIPPED
 from pgv.batch.local import OnFrames, OnResult, run_local
 from pgv.batch.plan import BatchPlan, BatchVideo
 from pgv.errors import InputError
-from pgv.reports.keyfigures import run_figures
 from pgv.reports.manifest import STATUS_COMPLETE, STATUS_FAILED, STATUS_INTERRUPTED, read_manifest
-from pgv.reports.runfolder import load_run
 from pgv.reports.tables import BATCH_SUMMARY, format_value
-from pgv.run import RunResult
+from pgv.result import RunResult
 
 __all__ = ["DIVE_RESULTS", "BatchResult", "dive_results", "run_batch", "write_summary"]
 
@@ -89,15 +87,17 @@ class BatchResult:
 
 
 def dive_results(run_dir: Path) -> dict[str, Any]:
-    """The per-dive results of a complete run folder for the batch summary (:mod:`pgv.reports.keyfigures`).
+    """The per-dive results of a complete run folder for the batch summary: the key figures its manifest records
+    (``results``, :mod:`pgv.reports.tally`), so that a summary reads no table.
 
-    ``{}`` when the folder cannot be read as a complete run (removed or damaged since it was analyzed).
+    ``{}`` when the manifest cannot be read or records none (removed or damaged since it was analyzed).
     """
     try:
-        figures = run_figures(load_run(run_dir))
+        values = read_manifest(run_dir).get("results")
     except InputError:
         return {}
-    values = figures.to_dict()
+    if not isinstance(values, dict):
+        return {}
     return {name: values[name] for name in DIVE_RESULTS if name in values}
 
 
