@@ -118,10 +118,16 @@ def test_every_amount_of_free_space_gives_a_complete_run_or_a_failed_one(clip, t
 
 @needs_mount
 def test_two_overlay_runs_sharing_a_nearly_full_disk(big_clip, tmp_path):
-    """The reproduction: two ``pgv analyze --overlay`` processes on a 3 MiB tmpfs with 450 pages free. Whatever
-    each one's exit, a complete run has an overlay that decodes into every frame; the others are failed with no
-    final table (so ``pgv batch --overlay`` redoes them rather than skipping them)."""
-    with small_disk(tmp_path / "disk", 3 << 20, 450) as disk:
+    """The reproduction: two ``pgv analyze --overlay`` processes on a tmpfs with room for one and a half runs (the
+    issue's 3 MiB with 450 pages free held one mp4v run; the H.264 overlay is smaller, so the room is measured).
+    Whatever each one's exit, a complete run has an overlay that decodes into every frame; the others are failed
+    with no final table (so ``pgv batch --overlay`` redoes them rather than skipping them)."""
+    probe = tmp_path / "probe"
+    subprocess.run([sys.executable, "-m", "pgv", "analyze", str(big_clip), "--out", str(probe), "--overlay",
+                    "--quiet"], check=True, timeout=300)
+    pages = sum(-(-f.stat().st_size // 4096) for f in probe.rglob("*") if f.is_file())
+    free = pages + pages // 2
+    with small_disk(tmp_path / "disk", max(3 << 20, (free + 256) * 4096), free) as disk:
         runs = [disk / "a", disk / "b"]
         procs = [subprocess.Popen([sys.executable, "-m", "pgv", "analyze", str(big_clip), "--out", str(r),
                                    "--overlay", "--quiet"], stderr=subprocess.PIPE, text=True) for r in runs]
@@ -164,17 +170,21 @@ def test_the_last_manifest_failing_takes_the_tables_back(clip, tmp_path, monkeyp
 def test_an_encoder_that_drops_frames_silently_fails_the_run(clip, tmp_path, monkeypatch):
     """OpenCV's writer ignores its write errors; the overlay is read back, so frames that never reached the file
     fail the run instead of a ``complete`` manifest over a broken overlay."""
-    from pgv.video import source
+    from pgv.video import encode, source
 
-    real = source.VideoWriter.write
+    def dropping(writer):
+        real = writer.write
 
-    def drop_every_third(self, image):
-        if self.frames_written % 3 == 2:
-            self.frames_written += 1  # counted as written, never handed to the encoder
-            return
-        real(self, image)
+        def drop_every_third(self, image):
+            if self.frames_written % 3 == 2:
+                self.frames_written += 1  # counted as written, never handed to the encoder
+                return
+            real(self, image)
 
-    monkeypatch.setattr(source.VideoWriter, "write", drop_every_third)
+        return drop_every_third
+
+    for writer in (source.VideoWriter, encode.H264Writer):  # the H.264 writer, and the mp4v fallback
+        monkeypatch.setattr(writer, "write", dropping(writer))
     run = tmp_path / "run"
     result = runner.invoke(app, ["analyze", str(clip), "--out", str(run), "--quiet", "--overlay"])
     assert result.exit_code == 1
