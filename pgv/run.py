@@ -16,7 +16,6 @@ from __future__ import annotations
 import contextlib
 import os
 import shutil
-import signal
 import threading
 import time
 from collections.abc import Callable, Iterable, Iterator
@@ -48,6 +47,7 @@ from pgv.reports.overlay import OverlayWriter, result_annotation
 from pgv.reports.tables import FOAS, REMOVED, SCHEMAS, SegmentTables, segment_dir_name
 from pgv.reports.tally import RunTally
 from pgv.result import RunResult
+from pgv.signals import HeldSignals
 from pgv.video.forked import DecodingProcessLost, ForkPrefetcher, fork_available
 from pgv.video.prefetch import Prefetcher
 from pgv.video.source import VideoSource
@@ -375,7 +375,7 @@ def _analyze(
     unit = {"rot2": "px^2", "yaw": "px"}.get(params.task, "px^m")
     write_s = 0.0
     tally = RunTally()  # the run's key figures, for run.json's results (what a batch summary reads)
-    held = _HeldSignals()
+    held = HeldSignals()
     outputs: _Outputs | None = None
     try:
         try:
@@ -448,35 +448,6 @@ def _analyze(
 _PREFETCH = ("auto", "process", "thread", "none")
 #: Prepared frames waiting for the analysis from which the decoding process also computes the candidates.
 ATTEND_AHEAD_LEAD = 2
-
-
-class _HeldSignals:
-    """SIGINT and SIGTERM held back while a run puts its files in place (main thread only; elsewhere a no-op).
-
-    An interrupt between renaming the tables and writing the ``complete`` manifest would otherwise leave final
-    tables under a ``running`` manifest. Held, it is recorded in :attr:`received` and acted on once the run is
-    complete (or has failed).
-    """
-
-    def __init__(self) -> None:
-        self.received: int | None = None
-        self._previous: dict[int, Any] = {}
-
-    def hold(self) -> None:
-        """Record the signals instead of acting on them, until :meth:`release`."""
-        if threading.current_thread() is not threading.main_thread() or self._previous:
-            return
-        for signum in (signal.SIGINT, signal.SIGTERM):
-            self._previous[signum] = signal.signal(signum, self._record)
-
-    def release(self) -> None:
-        """Restore the handlers that :meth:`hold` replaced."""
-        for signum, handler in self._previous.items():
-            signal.signal(signum, signal.SIG_DFL if handler is None else handler)
-        self._previous.clear()
-
-    def _record(self, signum: int, frame: object) -> None:
-        self.received = signum
 
 
 #: Frames as the run loop takes them: ``(frame index, time_s, full frame or None, prepared frame)``.

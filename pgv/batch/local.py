@@ -6,17 +6,16 @@ import contextlib
 import multiprocessing
 import os
 import signal
-import threading
 import time
 from collections import deque
 from collections.abc import Callable, Iterator
 from multiprocessing.connection import Connection, wait
-from types import FrameType
 
 from pgv.batch.job import failed, run_video
 from pgv.batch.plan import BatchPlan, Job
 from pgv.errors import Interrupted
 from pgv.result import RunResult
+from pgv.signals import children_ignore_sigint, interrupt_once_on_sigterm
 
 __all__ = ["OnFrames", "OnResult", "one_thread_per_process", "run_local"]
 
@@ -45,31 +44,9 @@ def one_thread_per_process() -> Iterator[None]:
                 os.environ[name] = value
 
 
-@contextlib.contextmanager
-def _children_ignore_sigint() -> Iterator[None]:
-    """Processes started within the block ignore SIGINT from birth: an ignored signal stays ignored across exec,
-    and Python then installs no KeyboardInterrupt handler. (Main thread only; elsewhere a no-op.)
-
-    Ctrl-C reaches every process of the terminal's group; the parent alone decides, and stops workers with SIGTERM.
-    """
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
-
-
-def _stop_worker(signum: int, frame: FrameType | None) -> None:
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)  # one interruption: let the run's manifest be written
-    raise KeyboardInterrupt(f"signal {signum}")
-
-
 def _worker_main(conn: Connection) -> None:
     """Body of a local worker process: analyze the jobs the parent sends until it sends ``None``, or SIGTERM."""
-    signal.signal(signal.SIGTERM, _stop_worker)
+    interrupt_once_on_sigterm()
     last = 0.0
 
     def report(done: int, total: int) -> None:
@@ -96,7 +73,7 @@ class _Worker:
     def __init__(self, context: multiprocessing.context.SpawnContext, index: int, job: Job) -> None:
         self.conn, child = context.Pipe()
         self.process = context.Process(target=_worker_main, args=(child,), name="pgv-batch-worker", daemon=True)
-        with _children_ignore_sigint():
+        with children_ignore_sigint():
             self.process.start()
         child.close()  # the parent keeps no copy, so the pipe reads EOF when the worker dies
         self.start(index, job)

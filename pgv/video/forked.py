@@ -43,6 +43,8 @@ from typing import Any, Generic, TypeVar
 
 import cv2
 
+from pgv.signals import leave_signals_to_parent
+
 __all__ = ["DEFAULT_PIPE_BYTES", "DEFAULT_STALL_S", "DecodingProcessLost", "ForkPrefetcher", "fork_available"]
 
 T = TypeVar("T")
@@ -198,8 +200,7 @@ class ForkPrefetcher(Generic[T]):
         """The child: send every item, then the end (or the failure), and leave with ``os._exit``."""
         code = 0
         try:
-            signal.signal(signal.SIGINT, signal.SIG_IGN)
-            signal.signal(signal.SIGTERM, signal.SIG_DFL)
+            leave_signals_to_parent()
             try:
                 for item in self.produce():
                     _send(fd, _ITEM, pickle.dumps(item, protocol=pickle.HIGHEST_PROTOCOL))
