@@ -9,6 +9,10 @@ The dive is split into segments (default three of equal duration, scales 1/3, 1/
 With ``growth="step"`` the scale is constant within a segment; with ``growth="linear"`` it grows linearly
 from the first segment's scale to the last's over the whole dive, the paper's "gradually"; the segments
 then only group the output tables.
+
+With ``MaskParams.centre = "hull"`` the box keeps its size (the schedule is unchanged) but is centred on a given
+point, the hull centre of the previous frame's kept FOAs (:class:`pgv.perceptibility.pipeline.Analyzer`), and
+shifted to lie inside the image, so the mask follows the tracked target instead of the image centre.
 """
 
 from __future__ import annotations
@@ -35,7 +39,9 @@ class Segment:
     scale_end: float
 
 
-def mask_box(width: int, height: int, scale: float) -> tuple[int, int, int, int]:
+def mask_box(
+    width: int, height: int, scale: float, centre: tuple[float, float] | None = None
+) -> tuple[int, int, int, int]:
     """Pixel box ``(x0, y0, x1, y1)`` (x1, y1 exclusive) of the centred mask of side ``scale · (W, H)``.
 
     Parameters
@@ -44,18 +50,26 @@ def mask_box(width: int, height: int, scale: float) -> tuple[int, int, int, int]
         Image size in pixels.
     scale : float
         Mask side as a fraction of the image side, in (0, 1].
+    centre : (float, float), optional, pixels (x, y)
+        Where to centre the box; ``None`` (or a non-finite point) is the image centre. The box is shifted to lie
+        inside the image.
 
     Returns
     -------
     tuple of int
-        At least 1 × 1 pixel, centred (to the nearest pixel) on the image centre.
+        At least 1 × 1 pixel, centred (to the nearest pixel) on the image centre or on ``centre``.
     """
     if not (0.0 < scale <= 1.0):
         raise ValueError(f"mask scale must be in (0, 1], got {scale!r}")
     w = max(1, min(width, round(scale * width)))
     h = max(1, min(height, round(scale * height)))
-    x0 = (width - w) // 2
-    y0 = (height - h) // 2
+    if centre is None or not all(math.isfinite(c) for c in centre):
+        x0 = (width - w) // 2
+        y0 = (height - h) // 2
+    else:
+        # The box whose centre ((x0 + x1 - 1) / 2 in pixel-centre coordinates) is nearest ``centre``, kept inside.
+        x0 = min(max(round(centre[0] - (w - 1) / 2), 0), width - w)
+        y0 = min(max(round(centre[1] - (h - 1) / 2), 0), height - h)
     return x0, y0, x0 + w, y0 + h
 
 
@@ -128,6 +142,8 @@ class MaskSchedule:
             return seg.scale_start
         return self._linear_scale(frame)
 
-    def box_at(self, frame: int, width: int, height: int) -> tuple[int, int, int, int]:
-        """Mask box ``(x0, y0, x1, y1)`` in pixels at ``frame``; see :func:`mask_box`."""
-        return mask_box(width, height, self.scale_at(frame))
+    def box_at(
+        self, frame: int, width: int, height: int, centre: tuple[float, float] | None = None
+    ) -> tuple[int, int, int, int]:
+        """Mask box ``(x0, y0, x1, y1)`` in pixels at ``frame``, centred on ``centre`` if given (:func:`mask_box`)."""
+        return mask_box(width, height, self.scale_at(frame), centre)

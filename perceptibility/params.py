@@ -17,15 +17,19 @@ from typing import Any
 
 __all__ = [
     "ANALYSIS_OPTIONS",
+    "DEFAULT_POLICY",
     "DEFAULT_RULE",
+    "MASK_CENTRES",
     "MASK_GROWTHS",
     "PERCEPTIBILITY_UNITS",
+    "POLICIES",
     "RULES",
     "TASKS",
     "TASK_COMPONENTS",
     "AnalysisParams",
     "AttentionParams",
     "MaskParams",
+    "RemovalParams",
     "ServoParams",
     "SuperpixelParams",
     "TrackingParams",
@@ -212,6 +216,9 @@ class TrackingParams:
 # --- mask schedule, servo and the whole analysis (design §6, §7, §11) ---------------------------------------
 
 MASK_GROWTHS = ("step", "linear")
+#: Where the attention mask is centred (:mod:`pgv.perceptibility.mask`): on the image centre (the paper) or on the
+#: hull centre of the previous frame's kept FOAs.
+MASK_CENTRES = ("image", "hull")
 
 
 @dataclass(frozen=True)
@@ -229,12 +236,17 @@ class MaskParams:
         First frame (or second) of each segment; ``None`` splits the analyzed frames into equal parts.
     boundaries_in_seconds : bool
         Whether ``boundaries`` are seconds (converted with the video's frame rate) rather than frames.
+    centre : {"image", "hull"}
+        ``image``: the mask is centred on the image centre (the paper's "same coordinate center");
+        ``hull``: on the servo's hull centre of the previous analyzed frame (the image centre until there is one),
+        shifted to stay inside the image, so the mask follows the tracked target; the scales are the same.
     """
 
     scales: tuple[float, ...] = (1 / 3, 1 / 2, 1.0)
     growth: str = "step"
     boundaries: tuple[float, ...] | None = None
     boundaries_in_seconds: bool = False
+    centre: str = "image"
 
     def __post_init__(self) -> None:
         if not self.scales:
@@ -244,6 +256,8 @@ class MaskParams:
                 raise ValueError(f"mask scale must be in (0, 1], got {s!r}")
         if self.growth not in MASK_GROWTHS:
             raise ValueError(f"growth must be one of {MASK_GROWTHS}, got {self.growth!r}")
+        if self.centre not in MASK_CENTRES:
+            raise ValueError(f"mask centre must be one of {', '.join(MASK_CENTRES)}, got {self.centre!r}")
         if self.boundaries is not None:
             if len(self.boundaries) != len(self.scales):
                 raise ValueError(f"{len(self.boundaries)} segment boundaries given for {len(self.scales)} mask scales")
@@ -285,6 +299,49 @@ class ServoParams:
                 raise ValueError(f"servo gain {name} must be finite, got {getattr(self, name)!r}")
 
 
+#: Removal policies (:mod:`pgv.perceptibility.policy`): which flagged vertices are removed, and when.
+POLICIES: tuple[str, ...] = ("every", "persist", "anticipate")
+#: The default policy of every rule but ``paper`` (whose default is the paper's ``every``); README, "Does it work?".
+DEFAULT_POLICY = "anticipate"
+
+
+@dataclass(frozen=True)
+class RemovalParams:
+    """Removal policy on top of the rule (:mod:`pgv.perceptibility.policy`; design §3).
+
+    Attributes
+    ----------
+    policy : {"every", "persist", "anticipate"}, optional
+        ``None`` picks the rule's default: ``every`` for ``paper`` (the paper, literally), :data:`DEFAULT_POLICY`
+        for the others (:class:`AnalysisParams` resolves it).
+    persist_frames : int
+        ``persist``: consecutive analyzed frames a vertex must be flagged before it is removed.
+    horizon_frames : float
+        ``anticipate``: a flagged vertex is removed when its predicted frames-to-exit (analyzed frames) is at most
+        this.
+    velocity_window : int
+        Analyzed frames over which a FOA's image velocity is differentiated.
+    margin_gain : float
+        How much the rule's margin shortens the predicted frames-to-exit (``T = d / (1 + gain · margin)``); 0
+        ignores the margin.
+    """
+
+    policy: str | None = None
+    persist_frames: int = 5
+    horizon_frames: float = 10.0
+    velocity_window: int = 3
+    margin_gain: float = 1.0
+
+    def __post_init__(self) -> None:
+        _check_numbers(self)
+        if self.policy is not None and self.policy not in POLICIES:
+            raise ValueError(f"policy must be one of {', '.join(POLICIES)}; got {self.policy!r}")
+        _check(self.persist_frames >= 1, "persist_frames", self.persist_frames, ">= 1")
+        _check(self.horizon_frames >= 0, "horizon_frames", self.horizon_frames, ">= 0")
+        _check(self.velocity_window >= 1, "velocity_window", self.velocity_window, ">= 1")
+        _check(self.margin_gain >= 0, "margin_gain", self.margin_gain, ">= 0")
+
+
 #: Vertex classification rules (Section IV-A; :mod:`pgv.perceptibility.classify` applies them).
 RULES: tuple[str, ...] = ("paper", "contribution", "individual")
 #: The default rule: why it is not the paper's literal rule is in :class:`AnalysisParams` and docs/design.md.
@@ -304,7 +361,7 @@ PERCEPTIBILITY_UNITS: Mapping[str, str] = MappingProxyType(
 #: Names of the options that shape an analysis, as ``pgv analyze`` / ``pgv batch`` and config files spell them.
 ANALYSIS_OPTIONS = frozenset(
     {"foas", "rule", "task", "depth", "hfov", "focal", "segments", "scales", "growth", "stride", "start", "end",
-     "kp", "kd", "pitch_kp", "pitch_kd"}
+     "kp", "kd", "pitch_kp", "pitch_kd", "policy", "persist", "horizon", "mask_centre"}
 )
 # Options whose AnalysisParams field has another name.
 _FIELD_OF_OPTION = {"depth": "depth_m", "hfov": "hfov_deg", "focal": "focal_px"}
@@ -346,6 +403,7 @@ class AnalysisParams:
     tracking: TrackingParams = field(default_factory=TrackingParams)
     mask: MaskParams = field(default_factory=MaskParams)
     servo: ServoParams = field(default_factory=ServoParams)
+    removal: RemovalParams = field(default_factory=RemovalParams)
     rule: str = DEFAULT_RULE
     task: str = "rot2"
     depth_m: float | None = None
@@ -360,6 +418,9 @@ class AnalysisParams:
             raise ValueError(f"rule must be one of {', '.join(RULES)}; got {self.rule!r}")
         if self.task not in TASKS:
             raise ValueError(f"task must be one of {', '.join(TASKS)}; got {self.task!r}")
+        if self.removal.policy is None:  # the rule's default policy, recorded as such in the manifest
+            policy = "every" if self.rule == "paper" else DEFAULT_POLICY
+            object.__setattr__(self, "removal", replace(self.removal, policy=policy))
         if self.task == "full6" and (self.depth_m is None or not self.depth_m > 0):
             raise ValueError("task full6 needs a positive --depth in metres")
         if self.depth_m is not None and not (math.isfinite(self.depth_m) and self.depth_m > 0):
@@ -409,6 +470,13 @@ class AnalysisParams:
             mask_kw["scales"] = parse_scales(scales) if isinstance(scales, str) else tuple(float(s) for s in scales)
         if "growth" in given:
             mask_kw["growth"] = given.pop("growth")
+        if "mask_centre" in given:
+            mask_kw["centre"] = given.pop("mask_centre")
+        removal_kw = {name: given.pop(key) for key, name in
+                      (("policy", "policy"), ("persist", "persist_frames"), ("horizon", "horizon_frames"))
+                      if key in given}
+        if "horizon_frames" in removal_kw:
+            removal_kw["horizon_frames"] = float(removal_kw["horizon_frames"])
         if "boundaries" in mask_kw and "scales" not in mask_kw and len(mask_kw["boundaries"]) != len(base.mask.scales):
             raise ValueError(f"{len(mask_kw['boundaries'])} segment boundaries need as many --scales")
         servo_kw = {f"yaw_{k}": float(given.pop(k)) for k in ("kp", "kd") if k in given}
@@ -418,6 +486,7 @@ class AnalysisParams:
             tracking=tracking,
             mask=replace(base.mask, **mask_kw),
             servo=replace(base.servo, **servo_kw),
+            removal=RemovalParams(**removal_kw),
             **renamed,
         )
 

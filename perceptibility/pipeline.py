@@ -15,12 +15,18 @@ Order of operations within frame ``t``:
    the frame alone, which the caller may run ahead as well (:meth:`Analyzer.attend`);
 3. the tracker matches the FOAs of frame ``t − 1`` (including the replacements made there) to the
    candidates (design §5); lost FOAs drop out;
-4. the convex hull of the matched FOAs is classified (Section IV-A); the frame's rows report these FOAs,
-   with their vertex and removed flags;
+4. the convex hull of the matched FOAs is classified (Section IV-A) and the removal policy decides which of the
+   flagged vertices are removed now (:mod:`pgv.perceptibility.policy`: the paper's every-frame removal,
+   persistence, or anticipation of the exit); the frame's rows report these FOAs, with their vertex and removed
+   flags;
 5. the servo error is the hull centre of the FOAs that were kept (not removed) minus the principal point;
    the PD law turns it into a yaw-rate (and pitch-rate) command (design §7);
 6. removed and lost FOAs are replaced by candidates nearest the most relevant point (design §5.3); the
    replacements are reported from frame ``t + 1`` on, flagged ``is_new`` there.
+
+With ``params.mask.centre == "hull"`` the mask box of frame ``t`` is centred on the hull centre of step 5 at frame
+``t − 1``: step 1 then depends on the analysis of the previous frame and cannot run ahead
+(:attr:`Analyzer.prepares_ahead` is False; :mod:`pgv.run` then decodes and prepares each frame in turn).
 """
 
 from __future__ import annotations
@@ -37,6 +43,7 @@ from pgv.perceptibility.classify import Classification, classify_vertices
 from pgv.perceptibility.hull import hull_centre
 from pgv.perceptibility.mask import MaskSchedule
 from pgv.perceptibility.params import AnalysisParams
+from pgv.perceptibility.policy import RemovalPolicy, rule_margins
 from pgv.perceptibility.servo import PitchServo, YawServo, servo_error
 from pgv.perceptibility.superpixels import Candidates, MaskImage, candidates_from, mask_attention, mask_image
 from pgv.perceptibility.tracking import FoaTracker, LkImage
@@ -172,12 +179,19 @@ class Analyzer:
         self.tracker = FoaTracker(params.tracking)
         self.yaw = YawServo(kp=params.servo.yaw_kp, kd=params.servo.yaw_kd)
         self.pitch = PitchServo(kp=params.servo.pitch_kp, kd=params.servo.pitch_kd)
+        self.policy = RemovalPolicy(params.removal, camera.width, camera.height)
+        self._mask_centre: tuple[float, float] | None = None
         self._depths = None
         self._last_time: float | None = None
         self._pending_new: set[int] = set()
         self._frames_without_salient_point = 0
         self._frames_unclassified = 0
         self.timings: dict[str, float] = dict.fromkeys(_STAGES, 0.0)
+
+    @property
+    def prepares_ahead(self) -> bool:
+        """Whether :meth:`prepare` and :meth:`attend` may run ahead of :meth:`process` (the mask is not following)."""
+        return self.params.mask.centre == "image"
 
     def _depths_for(self, n: int) -> NDArray[np.float64] | None:
         if self.params.task != "full6":
@@ -188,7 +202,8 @@ class Analyzer:
         """The full-resolution work on one frame (module docstring, step 1).
 
         It reads only the frame, the schedule and the parameters, never the analysis state, so one other thread
-        may prepare the coming frames while :meth:`process` analyzes this one. Its time is counted under
+        may prepare the coming frames while :meth:`process` analyzes this one, unless the mask follows the hull
+        (:attr:`prepares_ahead`): then it reads the previous frame's hull centre. Its time is counted under
         ``timings["prepare"]``.
 
         Parameters
@@ -203,7 +218,8 @@ class Analyzer:
             If the frame is not a non-empty (H, W, 3) uint8 image.
         """
         t0 = time.perf_counter()
-        box = self.schedule.box_at(position, self.camera.width, self.camera.height)
+        centre = self._mask_centre if self.params.mask.centre == "hull" else None
+        box = self.schedule.box_at(position, self.camera.width, self.camera.height, centre)
         mask = mask_image(
             frame_bgr, box, attention_params=self.params.attention, superpixel_params=self.params.superpixels
         )
@@ -271,8 +287,8 @@ class Analyzer:
         cls: Classification = classify_vertices(
             foas.xy, cam, rule=self.params.rule, task=self.params.task, depths=self._depths_for(n)
         )
-        removed = np.zeros(n, dtype=bool)
-        removed[cls.removed] = True
+        decision = self.policy.decide(foas.ids, foas.xy, cls.is_removed, rule_margins(cls, n))
+        removed = decision.removed
         is_vertex = np.zeros(n, dtype=bool)
         is_vertex[cls.vertices] = True
         without = np.full(n, np.nan)
@@ -282,6 +298,8 @@ class Analyzer:
         kept = foas.xy[~removed]
         # With nothing (or everything) removed this is the hull of all the FOAs, which classification has.
         centre = hull_centre(kept) if 0 < kept.shape[0] < n else cls.centre
+        if np.all(np.isfinite(centre)):
+            self._mask_centre = (float(centre[0]), float(centre[1]))
         error = servo_error(centre, cam)
         error_px, error_rad = np.asarray(error.px, dtype=float), np.asarray(error.rad, dtype=float)
         dt = None if self._last_time is None else time_s - self._last_time

@@ -290,6 +290,8 @@ def _analyze(
     analyzer = Analyzer(camera, params, schedule)
     if overlay and prefetch in ("auto", "process"):  # the overlay needs the full frames in this process
         prefetch = "thread"
+    if not analyzer.prepares_ahead:  # the mask follows the hull: each frame's box needs the previous frame's analysis
+        prefetch = "none"
     frames = _frames_ahead(source, analyzer, prefetch=prefetch)
     unit = {"rot2": "px^2", "yaw": "px"}.get(params.task, "px^m")
     write_s = 0.0

@@ -1,0 +1,179 @@
+"""Removal policies: which of the vertices a rule flags are actually removed (design §3, §5.3; paper Section IV-A).
+
+The rule (:mod:`pgv.perceptibility.classify`) compares each hull vertex with the mean of the vertices, so on
+almost every frame some vertex is past the threshold: removing every flagged vertex every frame (the paper's
+Section IV-A read literally) replaces about a third of the FOAs per frame, whatever the camera does. A policy
+sits between the rule and the replacement (:data:`POLICIES`):
+
+* ``every``: the paper's procedure: every flagged vertex is removed at the frame it is flagged;
+* ``persist``: a vertex is removed when it has been flagged at ``persist_frames`` consecutive analyzed frames
+  (a vertex that stops being flagged, or stops being a vertex, starts counting again);
+* ``anticipate``: a flagged vertex is removed when its *predicted frames-to-exit* is at most ``horizon_frames``:
+  the analyzed frames until it reaches the image border moving straight on at its tracked image velocity, shrunk
+  by the rule's margin (below). A FOA with fewer than two reports borrows the median velocity of the FOAs that
+  have them (the image motion is mostly the camera's own, common to all FOAs); with none, it is at rest.
+
+Predicted frames-to-exit of FOA ``j`` (analyzed frames)::
+
+    d_j = min over axes of (border − x_j) / v_j   (the border the velocity points at; inf at rest; 0 past it)
+    T_j = d_j / (1 + margin_gain · max(m_j, 0))
+
+with ``v_j`` the finite difference of the FOA's positions ``velocity_window`` analyzed frames apart (or its first
+report, if it has fewer) and ``m_j`` the rule's signed relative margin past its threshold ``τ``
+(:func:`rule_margins`; removed by the rule ⇔ ``m_j > 0``): the further past ``τ``, the earlier the removal.
+
+:class:`RemovalPolicy` is a plain stateful object (no I/O): feed it each analyzed frame's FOAs, in order.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from pgv.perceptibility.classify import Classification
+from pgv.perceptibility.params import POLICIES, RemovalParams
+
+__all__ = ["POLICIES", "PolicyDecision", "RemovalPolicy", "frames_to_border", "rule_margins"]
+
+
+def rule_margins(cls: Classification, n: int) -> NDArray[np.float64]:
+    """The rule's signed relative margin of each of ``n`` FOAs past its threshold ``τ``; NaN off the hull.
+
+    ``ω₋ⱼ/τ − 1`` for ``paper``, ``1 − ω₋ⱼ/τ`` for ``contribution``, ``ωⱼ/τ − 1`` for ``individual`` (``ωⱼ`` the
+    vertex's own perceptibility): positive exactly where the rule flags the vertex (up to
+    :data:`pgv.perceptibility.classify.EQUAL_RTOL`). Zero for every vertex of a tied frame.
+    """
+    margin = np.full(n, np.nan)
+    if not cls.classified or len(cls.vertices) == 0:
+        return margin
+    compared = cls.individual[cls.vertices] if cls.rule == "individual" else cls.perceptibility_without
+    m = compared / cls.threshold - 1.0 if cls.threshold > 0 else np.zeros(len(compared))
+    margin[cls.vertices] = -m if cls.rule == "contribution" else m
+    if cls.status != "ok":
+        margin[cls.vertices] = 0.0
+    return margin
+
+
+def frames_to_border(xy: ArrayLike, velocity: ArrayLike, width: int, height: int) -> NDArray[np.float64]:
+    """Frames until each point reaches the image border moving straight on (module docstring, ``d_j``).
+
+    Parameters
+    ----------
+    xy : (n, 2) array_like, pixels (x, y)
+    velocity : (n, 2) array_like, pixels per frame
+    width, height : int
+        The image; its border is ``[-0.5, W - 0.5] x [-0.5, H - 0.5]`` (pixel centres at integers).
+
+    Returns
+    -------
+    (n,) ndarray, float, frames
+        ``inf`` for a point at rest, ``0`` on or past the border.
+    """
+    p = np.asarray(xy, dtype=float).reshape(-1, 2)
+    v = np.asarray(velocity, dtype=float).reshape(-1, 2)
+    low = np.array([-0.5, -0.5])
+    high = np.array([width - 0.5, height - 0.5])
+    border = np.where(v > 0, high, low)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        per_axis = np.where(v != 0, (border - p) / np.where(v != 0, v, 1.0), np.inf)
+    out = np.maximum(per_axis.min(axis=1), 0.0) if len(p) else np.zeros(0)
+    outside = (p < low).any(axis=1) | (p > high).any(axis=1)
+    out[outside] = 0.0
+    return out
+
+
+@dataclass(frozen=True)
+class PolicyDecision:
+    """What a policy decided on one frame; arrays are parallel over the frame's FOAs.
+
+    Attributes
+    ----------
+    removed : (n,) ndarray, bool
+        The FOAs to remove (always a subset of the flagged vertices).
+    flagged : (n,) ndarray, bool
+        The vertices the rule flagged at this frame.
+    streak : (n,) ndarray, int
+        Consecutive analyzed frames (this one included) each FOA has been flagged.
+    frames_to_exit : (n,) ndarray, float, analyzed frames
+        Predicted frames-to-exit ``T_j`` (module docstring); ``inf`` at rest.
+    velocity : (n, 2) ndarray, float, pixels per analyzed frame
+    """
+
+    removed: NDArray[np.bool_]
+    flagged: NDArray[np.bool_]
+    streak: NDArray[np.int64]
+    frames_to_exit: NDArray[np.float64]
+    velocity: NDArray[np.float64]
+
+
+class RemovalPolicy:
+    """Decide, frame by frame, which flagged vertices to remove (module docstring).
+
+    Parameters
+    ----------
+    params : RemovalParams
+    width, height : int
+        Image size, pixels.
+    """
+
+    def __init__(self, params: RemovalParams, width: int, height: int) -> None:
+        self.params = params
+        self.width = int(width)
+        self.height = int(height)
+        self._history: dict[int, list[NDArray[np.float64]]] = {}
+        self._streak: dict[int, int] = {}
+
+    def decide(self, ids: ArrayLike, xy: ArrayLike, flagged: ArrayLike, margin: ArrayLike) -> PolicyDecision:
+        """The decision for one analyzed frame.
+
+        Parameters
+        ----------
+        ids : (n,) array_like, int
+            FOA ids (as the tracker reports them).
+        xy : (n, 2) array_like, float, pixels
+        flagged : (n,) array_like, bool
+            The rule's removal flags at this frame (:attr:`Classification.is_removed`).
+        margin : (n,) array_like, float
+            The rule's margins (:func:`rule_margins`); NaN off the hull.
+
+        Returns
+        -------
+        PolicyDecision
+        """
+        p = self.params
+        ids_l = [int(i) for i in np.asarray(ids, dtype=np.int64).reshape(-1)]
+        pos = np.asarray(xy, dtype=float).reshape(-1, 2)
+        flags = np.asarray(flagged, dtype=bool).reshape(-1)
+        m = np.asarray(margin, dtype=float).reshape(-1)
+        n = len(ids_l)
+        if not (pos.shape[0] == flags.size == m.size == n):
+            raise ValueError(f"ids, xy, flagged and margin must describe the same FOAs, got {n}, {pos.shape[0]}, "
+                             f"{flags.size} and {m.size}")
+        # Histories and streaks of the FOAs still present; the others are gone for good (ids are never reused).
+        history = {i: [*self._history.get(i, [])[-p.velocity_window:], pos[k]] for k, i in enumerate(ids_l)}
+        streak = np.array([self._streak.get(i, 0) + 1 if flags[k] else 0 for k, i in enumerate(ids_l)], np.int64)
+        self._history = history
+        self._streak = {i: int(s) for i, s in zip(ids_l, streak, strict=True)}
+
+        velocity = np.full((n, 2), np.nan)
+        for k, i in enumerate(ids_l):
+            h = history[i]
+            if len(h) >= 2:
+                velocity[k] = (h[-1] - h[0]) / (len(h) - 1)
+        known = np.isfinite(velocity).all(axis=1)
+        fallback = np.median(velocity[known], axis=0) if known.any() else np.zeros(2)
+        velocity[~known] = fallback
+        distance = frames_to_border(pos, velocity, self.width, self.height)
+        with np.errstate(invalid="ignore"):
+            push = 1.0 + p.margin_gain * np.where(np.isfinite(m), np.maximum(m, 0.0), 0.0)
+        to_exit = distance / push
+
+        if p.policy == "every":
+            removed = flags.copy()
+        elif p.policy == "persist":
+            removed = flags & (streak >= p.persist_frames)
+        else:
+            removed = flags & (to_exit <= p.horizon_frames)
+        return PolicyDecision(removed, flags, streak, to_exit, velocity)
