@@ -1,6 +1,8 @@
-"""``pgv evaluate RUN TRUTH``: a run's FOAs, rules and servo measured against its dive's truth (design §10).
+"""``pgv evaluate RUN [TRUTH]``: a run's FOAs, rules, removals and servo, with or without its dive's truth (design §10).
 
-Prints a table (or the JSON with ``--json``) on stdout and writes the JSON to ``RUN/evaluation.json`` (or ``--out``).
+Without a truth file (a real dive) the exit labels come from the video's future frames
+(:mod:`pgv.evaluation.lookahead`); with one, both, and their agreement when the video is found. Prints a table
+(or the JSON with ``--json``) on stdout and writes the JSON to ``RUN/evaluation.json`` (or ``--out``).
 The metrics are defined in :mod:`pgv.evaluation.labels`, their aggregation in :mod:`pgv.evaluation.report`.
 """
 
@@ -20,8 +22,10 @@ __all__ = ["evaluate"]
 def evaluate(
     run: Annotated[Path, typer.Argument(metavar="RUN", help="Run folder written by pgv analyze.", show_default=False)],
     truth: Annotated[
-        Path, typer.Argument(metavar="TRUTH", help="The dive's truth file (DIVE.truth.json).", show_default=False)
-    ],
+        Path | None,
+        typer.Argument(metavar="[TRUTH]", help="The dive's truth file (DIVE.truth.json), for a synthetic dive.",
+                       show_default=False),
+    ] = None,
     k: Annotated[
         int, typer.Option("--k", metavar="FRAMES", help="Horizon K of 'leaves the field of view within K frames'.")
     ] = DEFAULT_HORIZON_FRAMES,
@@ -36,16 +40,25 @@ def evaluate(
     window: Annotated[
         int, typer.Option("--window", help="Reports over which the velocity predictor takes the FOA's motion.")
     ] = DEFAULT_VELOCITY_WINDOW,
+    video: Annotated[
+        Path | None,
+        typer.Option("--video", help="The analyzed video, for the look-ahead labels. [default: the run's record]"),
+    ] = None,
+    no_lookahead: Annotated[
+        bool, typer.Option("--no-lookahead", help="With a truth: skip the look-ahead labels (no video needed).")
+    ] = False,
     out: Annotated[
         Path | None, typer.Option("--out", "-o", help=f"Where to write the JSON. [default: RUN/{EVALUATION_NAME}]")
     ] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the JSON on stdout instead of the table.")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing on stderr but errors.")] = False,
 ) -> int:
-    """Measure a run against its dive's truth: FOA tracking, attention, the rules' exit prediction, the servo."""
+    """Measure a run: FOA tracks, the rules' and the removals' exit prediction (look-ahead labels); with a truth, also
+    tracking, attention and the servo against it."""
     from pgv.evaluation.report import evaluate_run, evaluation_json, format_report, write_evaluation
 
-    report = evaluate_run(run, truth, horizon=k, task=task, switch_tolerance_px=switch_px, velocity_window=window)
+    report = evaluate_run(run, truth, horizon=k, task=task, switch_tolerance_px=switch_px, velocity_window=window,
+                          video=video, lookahead=not no_lookahead)
     written = write_evaluation(report, out if out is not None else run / EVALUATION_NAME)
     if as_json:
         typer.echo(evaluation_json(report), nl=False)

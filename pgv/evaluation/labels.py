@@ -70,6 +70,7 @@ __all__ = [
     "DEFAULT_SWITCH_TOLERANCE_PX",
     "DEFAULT_VELOCITY_WINDOW",
     "PredictionScores",
+    "RemovalScores",
     "RowClassification",
     "classify_rows",
     "frames_to_exit",
@@ -79,6 +80,7 @@ __all__ = [
     "polygon_centroid",
     "precision_recall",
     "prediction_scores",
+    "removal_scores",
     "roc_auc",
     "target_offsets",
     "track_errors",
@@ -531,3 +533,80 @@ def target_offsets(polygons: list[NDArray[np.float64]], camera: Camera) -> NDArr
     """
     centres = np.array([polygon_centroid(poly) for poly in polygons]).reshape(-1, 2)
     return camera.to_centred(centres)
+
+
+@dataclass(frozen=True)
+class RemovalScores:
+    """How well a run's removals anticipated its hull vertices' exits (:func:`removal_scores`).
+
+    Attributes
+    ----------
+    exit_events : int
+        FOA ids with at least one hull-vertex row whose point leaves the image within K frames (known label).
+    caught : int
+        Of those, the ids the run removed (a FOA's removal is its last row: it is replaced at once), i.e. removed
+        before their point left the image.
+    recall : float
+        ``caught / exit_events`` (NaN without events).
+    removals : int
+        Removed rows with a known label.
+    precision : float
+        Fraction of those whose point leaves within K frames (NaN without removals).
+    base_rate : float
+        Fraction of the hull-vertex rows with a known label whose point leaves within K frames.
+    vertex_rows : int
+        Hull-vertex rows with a known label.
+    """
+
+    exit_events: int
+    caught: int
+    recall: float
+    removals: int
+    precision: float
+    base_rate: float
+    vertex_rows: int
+
+
+def removal_scores(
+    ids: ArrayLike, is_vertex: ArrayLike, removed: ArrayLike, frames_to_exit_rows: ArrayLike, horizon: int
+) -> RemovalScores:
+    """Event recall and precision of a run's removals against exit labels (truth or look-ahead).
+
+    Parameters
+    ----------
+    ids : (N,) array_like of int
+    is_vertex, removed : (N,) array_like of bool
+        The run's ``is_vertex`` and ``removed`` columns.
+    frames_to_exit_rows : (N,) array_like, float
+        Frames until the row's point leaves the image (NaN unknown): :func:`frames_to_exit` or
+        :func:`pgv.evaluation.lookahead.lookahead_frames_to_exit`.
+    horizon : int
+        ``K``.
+
+    Returns
+    -------
+    RemovalScores
+    """
+    i = np.asarray(ids, dtype=np.int64).reshape(-1)
+    v = np.asarray(is_vertex, dtype=bool).reshape(-1)
+    r = np.asarray(removed, dtype=bool).reshape(-1)
+    d = np.asarray(frames_to_exit_rows, dtype=float).reshape(-1)
+    if not (i.size == v.size == r.size == d.size):
+        raise ValueError(f"ids, is_vertex, removed and labels must describe the same rows, got {i.size}, {v.size}, "
+                         f"{r.size} and {d.size}")
+    known = ~np.isnan(d)
+    with np.errstate(invalid="ignore"):
+        leaves = known & (d <= horizon)
+    events = np.unique(i[v & leaves])
+    caught = int(np.isin(events, np.unique(i[r])).sum())
+    removals = r & known
+    vertex_known = v & known
+    return RemovalScores(
+        exit_events=int(events.size),
+        caught=caught,
+        recall=caught / events.size if events.size else math.nan,
+        removals=int(removals.sum()),
+        precision=float(leaves[removals].mean()) if removals.any() else math.nan,
+        base_rate=float(leaves[vertex_known].mean()) if vertex_known.any() else math.nan,
+        vertex_rows=int(vertex_known.sum()),
+    )
