@@ -61,7 +61,13 @@ from pgv.evaluation.labels import (
     track_lengths,
     velocity_frames_to_exit,
 )
-from pgv.evaluation.lookahead import LookaheadParams, label_agreement, lookahead_frames_to_exit, video_motions
+from pgv.evaluation.lookahead import (
+    FrameMotions,
+    LookaheadParams,
+    label_agreement,
+    lookahead_frames_to_exit,
+    video_motions,
+)
 from pgv.evaluation.metrics import lagged_drift
 from pgv.perceptibility.camera import Camera
 from pgv.perceptibility.classify import RULES
@@ -71,7 +77,10 @@ from pgv.reports.runfolder import RunData, load_run
 from pgv.synthetic import depth_at_pixels
 from pgv.synthetic.truth import DiveTruth, read_truth
 
-__all__ = ["EVALUATION_NAME", "PREDICTORS", "evaluate_run", "evaluation_json", "format_report", "write_evaluation"]
+__all__ = [
+    "EVALUATION_NAME", "LOOKAHEAD_PREDICTORS", "PREDICTORS", "evaluate_run", "evaluation_json", "format_report",
+    "write_evaluation",
+]
 
 #: File written into the run folder.
 #: Format version of evaluation.json, bumped when a field changes meaning.
@@ -244,7 +253,7 @@ class _LookaheadRows:
     """The run's rows against exit labels from the video's future frames (:mod:`pgv.evaluation.lookahead`)."""
 
     def __init__(self, run: RunData, video: Path, *, horizon: int, task: str, velocity_window: int,
-                 params: LookaheadParams | None) -> None:
+                 params: LookaheadParams | None, motions: FrameMotions | None) -> None:
         foas = pd.concat([s.foas.assign(segment=k) for k, s in run.segments.items()], ignore_index=True)
         overall = pd.concat([s.overall.assign(segment=k) for k, s in run.segments.items()], ignore_index=True)
         self.horizon = horizon
@@ -261,7 +270,9 @@ class _LookaheadRows:
         analyzed = overall["frame"].to_numpy(dtype=np.int64)
         first = int(min(self.frames.min(initial=analyzed.min(initial=0)), analyzed.min(initial=0)))
         last = int(max(self.frames.max(initial=-1), analyzed.max(initial=-1))) + horizon
-        self.motions = video_motions(video, first, last, params)
+        covered = motions is not None and motions.first_frame <= first and motions.last_frame >= min(
+            last, int(run.manifest["input"]["frames"]) - 1)
+        self.motions = motions if covered else video_motions(video, first, last, params)
         self.exit_in = lookahead_frames_to_exit(self.frames, xy, self.motions, horizon)
         camera = _run_camera(run)
         self.classes = classify_rows(self.frames, xy, camera, task) if task != "full6" else None
@@ -343,6 +354,7 @@ def evaluate_run(
     video: str | os.PathLike[str] | None = None,
     lookahead: bool = True,
     lookahead_params: LookaheadParams | None = None,
+    motions: FrameMotions | None = None,
 ) -> dict[str, Any]:
     """Every metric of a run, against its truth when given and against look-ahead labels, per segment and overall.
 
@@ -366,6 +378,9 @@ def evaluate_run(
         Compute the look-ahead labels (always, without a truth; with a truth, when the video is found).
     lookahead_params : LookaheadParams, optional
         How frame-to-frame motion is estimated (:class:`pgv.evaluation.lookahead.LookaheadParams`).
+    motions : FrameMotions, optional
+        The video's frame-to-frame motions, if already estimated (:func:`pgv.evaluation.lookahead.video_motions`
+        of this video, covering the run's frames and K more): several runs of one video share them.
 
     Returns
     -------
@@ -441,7 +456,7 @@ def evaluate_run(
     if path is not None:
         _check_video(run, path)
         ahead = _LookaheadRows(run, path, horizon=int(horizon), task=task, velocity_window=int(velocity_window),
-                               params=lookahead_params)
+                               params=lookahead_params, motions=motions)
         report["video"] = str(path)
         report["lookahead"] = {
             "motions": ahead.motion_summary(),
