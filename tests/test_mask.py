@@ -72,3 +72,13 @@ def test_boundaries_are_video_frames_mapped_through_start_and_stride():
     # analyzed video frames 10, 12, 14, ...: video frame 30 is position 10, video frame 51 -> first at/after: 21
     s = MaskSchedule(40, 25.0, MaskParams(boundaries=(0, 30, 51)), start=10, stride=2)
     assert [g.first_frame for g in s.segments] == [0, 10, 21]
+
+
+def test_a_box_centred_on_a_point_keeps_its_size_and_stays_inside_the_image():
+    from pgv.perceptibility.mask import mask_box
+
+    assert mask_box(300, 150, 1 / 3, (150, 75)) == mask_box(300, 150, 1 / 3)
+    assert mask_box(300, 150, 1 / 3, (200.2, 60.2)) == (151, 36, 251, 86)
+    assert mask_box(300, 150, 1 / 3, (5.0, 149.0)) == (0, 100, 100, 150)  # clamped to the image
+    assert mask_box(300, 150, 1 / 3, (float("nan"), 3.0)) == mask_box(300, 150, 1 / 3)
+    assert mask_box(300, 150, 1.0, (10.0, 10.0)) == (0, 0, 300, 150)

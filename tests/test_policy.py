@@ -1,0 +1,88 @@
+"""Removal policies (perceptibility/policy.py): every-frame, persistence, anticipation; their defaults per rule."""
+
+import math
+
+import numpy as np
+import pytest
+
+from pgv.perceptibility import Camera, classify_vertices
+from pgv.perceptibility.params import DEFAULT_POLICY, AnalysisParams, RemovalParams
+from pgv.perceptibility.policy import RemovalPolicy, frames_to_border, rule_margins
+
+W, H = 200, 100
+
+
+def decide(policy, ids, xy, flagged, margin=None):
+    n = len(ids)
+    margin = np.zeros(n) if margin is None else np.asarray(margin, float)
+    return policy.decide(np.asarray(ids), np.asarray(xy, float), np.asarray(flagged, bool), margin)
+
+
+def test_every_removes_what_the_rule_flags():
+    policy = RemovalPolicy(RemovalParams(policy="every"), W, H)
+    d = decide(policy, [1, 2, 3], [[10, 10], [50, 50], [90, 20]], [True, False, True])
+    assert d.removed.tolist() == [True, False, True]
+
+
+def test_persist_waits_for_consecutive_flags_and_restarts_after_a_gap():
+    policy = RemovalPolicy(RemovalParams(policy="persist", persist_frames=3), W, H)
+    xy = [[10, 10], [50, 50]]
+    flags = [[True, True], [True, False], [True, True], [False, True], [True, True]]
+    removed = [decide(policy, [1, 2], xy, f).removed.tolist() for f in flags]
+    assert removed == [[False, False], [False, False], [True, False], [False, False], [False, True]]
+    assert decide(policy, [1, 2], xy, [True, True]).streak.tolist() == [2, 4]
+
+
+def test_anticipate_removes_a_flagged_vertex_about_to_cross_the_border_only():
+    policy = RemovalPolicy(RemovalParams(policy="anticipate", horizon_frames=5, velocity_window=1, margin_gain=0), W, H)
+    # id 1 moves right at 10 px/frame from x = 120; id 2 rests; id 3 moves right but is not flagged.
+    decide(policy, [1, 2, 3], [[120, 50], [190, 50], [120, 20]], [True, True, False])
+    d = decide(policy, [1, 2, 3], [[130, 50], [190, 50], [130, 20]], [True, True, False])
+    assert d.velocity[0] == pytest.approx([10, 0]) and d.frames_to_exit[0] == pytest.approx((199.5 - 130) / 10)
+    assert not d.removed.any()  # 6.95 frames > 5
+    d = decide(policy, [1, 2, 3], [[150, 50], [190, 50], [150, 20]], [True, True, False])
+    assert d.removed.tolist() == [True, False, False]
+    assert math.isinf(d.frames_to_exit[1])
+
+
+def test_a_new_foa_borrows_the_median_velocity_and_the_margin_brings_the_exit_forward():
+    policy = RemovalPolicy(RemovalParams(policy="anticipate", horizon_frames=4, velocity_window=1, margin_gain=1), W, H)
+    decide(policy, [1, 2], [[20, 50], [40, 50]], [False, False])
+    d = decide(policy, [1, 2, 9], [[15, 50], [35, 50], [40, 20]], [False, False, True], [np.nan, np.nan, 1.0])
+    assert d.velocity[2] == pytest.approx([-5, 0])  # id 9 has no history
+    assert d.frames_to_exit[2] == pytest.approx((40.5 / 5) / 2)  # margin 1 halves it
+    assert d.removed.tolist() == [False, False, False]  # 4.05 > 4
+    d = decide(policy, [1, 2, 9], [[10, 50], [30, 50], [34, 20]], [False, False, True], [np.nan, np.nan, 1.0])
+    assert d.removed.tolist() == [False, False, True]
+
+
+def test_frames_to_border_and_points_outside():
+    out = frames_to_border([[10, 10], [10, 10], [-3, 10]], [[-1, 0], [0, 0], [1, 1]], W, H)
+    assert out[0] == pytest.approx(10.5) and math.isinf(out[1]) and out[2] == 0
+
+
+def test_rule_margins_are_positive_exactly_on_the_removed_vertices():
+    camera = Camera.from_hfov(640, 360)
+    rng = np.random.default_rng(3)
+    xy = rng.uniform([100, 60], [540, 300], size=(10, 2))
+    for rule in ("paper", "contribution", "individual"):
+        c = classify_vertices(xy, camera, rule=rule)
+        m = rule_margins(c, len(xy))
+        assert np.isnan(m[~c.is_vertex]).all()
+        assert ((m > 0) == c.is_removed)[c.is_vertex].all()
+
+
+def test_the_paper_rule_keeps_the_papers_every_frame_removal_by_default():
+    assert AnalysisParams().removal.policy == DEFAULT_POLICY == "anticipate"
+    assert AnalysisParams(rule="paper").removal.policy == "every"
+    assert AnalysisParams.from_options(rule="paper").removal.policy == "every"
+    assert AnalysisParams.from_options(rule="paper", policy="persist").removal.policy == "persist"
+    given = AnalysisParams.from_options(policy="persist", persist=4, horizon=7)
+    assert (given.removal.persist_frames, given.removal.horizon_frames) == (4, 7.0)
+    with pytest.raises(ValueError, match="policy"):
+        AnalysisParams.from_options(policy="sometimes")
+    with pytest.raises(ValueError, match="persist_frames"):
+        RemovalParams(persist_frames=0)
+    assert AnalysisParams.from_options(mask_centre="hull").mask.centre == "hull"
+    with pytest.raises(ValueError, match="mask centre"):
+        AnalysisParams.from_options(mask_centre="left")
