@@ -169,3 +169,55 @@ def test_bad_options_are_usage_errors(dive):
     assert "horizon" in one_error_line(runner.invoke(app, ["evaluate", str(run), str(truth), "--k", "0"]), code=2)
     line = one_error_line(runner.invoke(app, ["evaluate", str(run), str(truth), "--task", "spin"]), code=2)
     assert "task must be one of" in line
+
+
+@pytest.fixture(scope="module")
+def analyzed_dive(tmp_path_factory):
+    """A small generated dive and its run at default settings."""
+    from dives import make_dive
+
+    from pgv.perceptibility.params import AnalysisParams
+    from pgv.run import analyze_video
+
+    root = tmp_path_factory.mktemp("lookahead")
+    video, truth = make_dive(root, seed=3, duration_s=3.0, width=320, height=180, fps=20.0)
+    analyze_video(video, root / "run", AnalysisParams())
+    return root / "run", video, truth
+
+
+def test_without_a_truth_the_labels_come_from_the_video(analyzed_dive, tmp_path):
+    run, video, _ = analyzed_dive
+    out = tmp_path / "e.json"
+    result = runner.invoke(app, ["evaluate", str(run), "--out", str(out)])
+    assert result.exit_code == 0, result.stderr
+    assert "(no truth)" in result.stdout and "look-ahead labels from the video's frames 0-59" in result.stdout
+    report = json.loads(out.read_text())
+    assert report["truth"] is None and report["overall"] is None and report["video"] == str(video.resolve())
+    ahead = report["lookahead"]
+    assert ahead["motions"]["pairs_known_fraction"] == 1.0
+    overall = ahead["overall"]
+    assert overall["vertex_rows"] > 0 and 0 < overall["unknown_fraction"] < 0.5  # the last K frames are unknown
+    assert set(overall["predictors"]) == {"paper", "contribution", "individual", "velocity", "run"}
+    assert overall["tracks"]["tracks"] >= 1 and overall["hull_jitter_px"]["n"] == overall["frames"] - 1
+    assert "agreement" not in ahead
+
+
+def test_with_a_truth_the_look_ahead_agrees_with_it(analyzed_dive):
+    run, _, truth = analyzed_dive
+    result = runner.invoke(app, ["evaluate", str(run), str(truth), "--json"])
+    assert result.exit_code == 0, result.stderr
+    report = json.loads(result.stdout)
+    agreement = report["lookahead"]["agreement"]["all_rows"]
+    assert agreement["labelled"] >= 0.9 and agreement["agreement"] >= 0.98
+    assert report["overall"]["removal"]["vertex_rows"] > 0
+    no_video = runner.invoke(app, ["evaluate", str(run), str(truth), "--no-lookahead", "--json"])
+    assert no_video.exit_code == 0 and json.loads(no_video.stdout)["lookahead"] is None
+
+
+def test_without_a_truth_the_video_must_be_there(dive, analyzed_dive, tmp_path):
+    run, _, _ = dive  # its manifest names a video that does not exist
+    assert "give it with --video" in one_error_line(runner.invoke(app, ["evaluate", str(run)]))
+    other = tmp_path / "other.mp4"
+    other.write_bytes(b"not the video")
+    line = one_error_line(runner.invoke(app, ["evaluate", str(analyzed_dive[0]), "--video", str(other)]))
+    assert "is not the video" in line
