@@ -45,8 +45,20 @@ from pgv.run import analyze_video
 from pgv.synthetic import DiveSimulator, SimulationParams, TrajectoryParams, WaterParams
 from pgv.synthetic.truth import record_dive, truth_path_for
 
-__all__ = ["DEFAULT_CONFIGS", "DiveRow", "SuiteSettings", "evaluate_dive", "main", "markdown_table", "parse_configs",
-           "run_suite", "summary_rows"]
+__all__ = [
+    "DEFAULT_CONFIGS",
+    "ClipRow",
+    "DiveRow",
+    "SuiteSettings",
+    "clip_table",
+    "evaluate_clip",
+    "evaluate_dive",
+    "main",
+    "markdown_table",
+    "parse_configs",
+    "run_suite",
+    "summary_rows",
+]
 
 #: Where the markdown table goes, relative to the repository root.
 DEFAULT_OUT = Path("docs/evaluation_suite.md")
@@ -394,6 +406,64 @@ def document(rows: Sequence[DiveRow], settings: SuiteSettings, command: str) -> 
     ])
 
 
+@dataclass(frozen=True)
+class ClipRow:
+    """One configuration on one real clip, evaluated without truth (look-ahead labels; ``pgv evaluate RUN``)."""
+
+    config: str
+    clip: str
+    frames: int
+    median_track: float
+    single_frame_fraction: float
+    removed_per_frame: float
+    removed_fraction_of_vertices: float
+    hull_jitter_px: float
+    unknown_fraction: float
+    base_rate: float
+    exit_events: int
+    recall: float
+    precision: float
+    auc_contribution: float
+    auc_velocity: float
+
+
+def evaluate_clip(video: Path, rule: str, policy: str, work_dir: Path) -> ClipRow:
+    """Analyze a real clip in one configuration and evaluate the run without truth."""
+    run_dir = work_dir / f"{video.stem}_{rule}_{policy}_run"
+    analyze_video(video, run_dir, AnalysisParams.from_options(rule=rule, policy=policy), force=True)
+    report = evaluate_run(run_dir)
+    m = report["lookahead"]["overall"]
+    return ClipRow(
+        config=f"{rule}/{policy}", clip=video.name, frames=m["frames"], median_track=m["tracks"]["median"],
+        single_frame_fraction=m["tracks"]["single_frame_fraction"], removed_per_frame=m["removed_per_frame"],
+        removed_fraction_of_vertices=m["removed_fraction_of_vertices"], hull_jitter_px=m["hull_jitter_px"]["median"],
+        unknown_fraction=m["unknown_fraction"], base_rate=m["exit_rate"], exit_events=m["removal"]["exit_events"],
+        recall=m["removal"]["recall"], precision=m["removal"]["precision"],
+        auc_contribution=m["predictors"].get("contribution", {}).get("auc", math.nan),
+        auc_velocity=m["predictors"]["velocity"]["auc"],
+    )
+
+
+def _clip_job(job: tuple[Path, str, str, Path]) -> ClipRow:
+    return evaluate_clip(*job)
+
+
+def clip_table(rows: Sequence[ClipRow]) -> str:
+    """The real clips' rows as a markdown table."""
+    header = ["configuration", "clip", "frames", "median track (frames)", "one-frame tracks (%)", "removed / frame",
+              "removed / vertices (%)", "hull-centre jitter (px)", "look-ahead unknown (%)", "base rate (%)",
+              "exit events", "removed before leaving (%)", "removal precision (%)", "AUC contrib.", "AUC velocity"]
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join(["---", "---"] + ["---:"] * (len(header) - 2)) + "|"]
+    for r in rows:
+        lines.append("| " + " | ".join([
+            f"`{r.config}`", r.clip, str(r.frames), _fmt(r.median_track, "0"), _fmt(r.single_frame_fraction, "%"),
+            _fmt(r.removed_per_frame, "2"), _fmt(r.removed_fraction_of_vertices, "%"), _fmt(r.hull_jitter_px, "2"),
+            _fmt(r.unknown_fraction, "%"), _fmt(r.base_rate, "%"), str(r.exit_events), _fmt(r.recall, "%"),
+            _fmt(r.precision, "%"), _fmt(r.auc_contribution, "2"), _fmt(r.auc_velocity, "2"),
+        ]) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def _jobs_default() -> int:
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 
@@ -420,6 +490,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="comma-separated RULE/POLICY configurations (default: "
                              + ",".join(f"{r}/{p}" for r, p in defaults.configs) + ")")
     parser.add_argument("--jobs", type=int, default=_jobs_default(), help="dives at once (default: the CPUs)")
+    parser.add_argument("--real", type=Path, default=None,
+                        help="also analyze every .mp4 in this folder in each configuration and evaluate it without "
+                             "truth (e.g. ../shared/real)")
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help=f"markdown file (default {DEFAULT_OUT})")
     args = parser.parse_args(argv)
     try:
@@ -431,9 +504,24 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error(str(exc) or "no seed or turbidity given")
     command = shlex.join([".venv/bin/python", "scripts/evaluation_suite.py", *(sys.argv[1:] if argv is None else argv)])
     start = time.perf_counter()
+    clips = sorted(args.real.glob("*.mp4")) if args.real is not None else []
+    if args.real is not None and not clips:
+        parser.error(f"no .mp4 in {args.real}")
     with tempfile.TemporaryDirectory(prefix="pgv-suite-") as tmp:
         rows = run_suite(settings, Path(tmp), jobs=args.jobs)
+        todo = [(clip, rule, policy, Path(tmp)) for clip in clips for rule, policy in settings.configs]
+        with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
+            real = list(pool.map(_clip_job, todo)) if todo else []
     text = document(rows, settings, command)
+    if real:
+        text += "\n".join([
+            "## Real clips, without truth",
+            "",
+            f"Every `.mp4` in `{args.real}` analyzed in each configuration and evaluated by `pgv evaluate RUN` "
+            "(look-ahead labels from the clip's own future frames, K = 10 frames).",
+            "",
+            clip_table(real),
+        ])
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(text, encoding="utf-8")
     print(text, end="")
