@@ -246,7 +246,7 @@ class MaskParams:
     growth: str = "step"
     boundaries: tuple[float, ...] | None = None
     boundaries_in_seconds: bool = False
-    centre: str = "image"
+    centre: str = "hull"
 
     def __post_init__(self) -> None:
         if not self.scales:
@@ -270,13 +270,14 @@ class ServoParams:
     """PD visual-servo gains (design §7): ``r = kp·e + kd·de/dt`` with the error ``e`` in pixels.
 
     The yaw defaults are tuned on closed-loop synthetic dives (``pgv simulate --closed-loop``, 640 × 360,
-    f = 320 px; :mod:`pgv.synthetic.closed_loop`). The plant is ``ė ≈ -f·r``, so ``kp`` sets a loop
-    time constant ``1 / (f·kp)``: 1.6 s at f = 320 px. Faster loops (``kp`` >= 0.004) centred the target worse,
-    because they pass on more of the hull centre's jitter; ``kp`` from 0.0015 to 0.003 did equally well. The
-    derivative term is off: the hull centre jumps whenever FOAs are replaced, and ``kd = 0.0002`` turned each jump
-    into a yaw-rate spike (the median target offset grew by 20–60 % on dives with sway only, with no consistent gain
-    on dives that start off heading). The gains are per pixel: for frames of another width, scale them by
-    ``640 / width`` to keep the time constant.
+    f = 320 px; :mod:`pgv.synthetic.closed_loop`; ``scripts/closed_loop_table.py``). The plant is ``ė ≈ -f·r``,
+    so ``kp`` sets a loop time constant ``1 / (f·kp)``: 0.8 s at f = 320 px. When FOAs were replaced every frame the
+    hull centre jumped and faster loops (``kp >= 0.004``) or a derivative term passed the jumps on as yaw-rate
+    spikes; with the default removal policy (:mod:`pgv.perceptibility.policy`) FOAs live for tens of frames and
+    the hull centre moves smoothly (median 0.6 px per frame on the sample), so the faster PD loop is usable: with
+    the mask following the hull it rejects the strong (15°) sway that the 1.6 s loop (``kp = 0.002``) let through
+    (README, "Closed loop"). The gains are per pixel: for frames of another width, scale them by ``640 / width`` to
+    keep the time constant.
 
     Attributes
     ----------
@@ -288,8 +289,8 @@ class ServoParams:
         The same for pitch on the vertical error; 0 disables the pitch command (the paper steers yaw only).
     """
 
-    yaw_kp: float = 0.002
-    yaw_kd: float = 0.0
+    yaw_kp: float = 0.004
+    yaw_kd: float = 0.0004
     pitch_kp: float = 0.0
     pitch_kd: float = 0.0
 
@@ -300,9 +301,9 @@ class ServoParams:
 
 
 #: Removal policies (:mod:`pgv.perceptibility.policy`): which flagged vertices are removed, and when.
-POLICIES: tuple[str, ...] = ("every", "persist", "anticipate")
+POLICIES: tuple[str, ...] = ("every", "persist", "anticipate", "hybrid")
 #: The default policy of every rule but ``paper`` (whose default is the paper's ``every``); README, "Does it work?".
-DEFAULT_POLICY = "anticipate"
+DEFAULT_POLICY = "hybrid"
 
 
 @dataclass(frozen=True)
@@ -311,7 +312,7 @@ class RemovalParams:
 
     Attributes
     ----------
-    policy : {"every", "persist", "anticipate"}, optional
+    policy : {"every", "persist", "anticipate", "hybrid"}, optional
         ``None`` picks the rule's default: ``every`` for ``paper`` (the paper, literally), :data:`DEFAULT_POLICY`
         for the others (:class:`AnalysisParams` resolves it).
     persist_frames : int
@@ -319,6 +320,9 @@ class RemovalParams:
     horizon_frames : float
         ``anticipate``: a flagged vertex is removed when its predicted frames-to-exit (analyzed frames) is at most
         this.
+    refresh_frames : int
+        ``hybrid``: consecutive analyzed frames a vertex must be flagged before it is removed even though no exit is
+        predicted (1 s at 20 frames/s).
     velocity_window : int
         Analyzed frames over which a FOA's image velocity is differentiated.
     margin_gain : float
@@ -329,6 +333,7 @@ class RemovalParams:
     policy: str | None = None
     persist_frames: int = 5
     horizon_frames: float = 10.0
+    refresh_frames: int = 20
     velocity_window: int = 3
     margin_gain: float = 1.0
 
@@ -338,6 +343,7 @@ class RemovalParams:
             raise ValueError(f"policy must be one of {', '.join(POLICIES)}; got {self.policy!r}")
         _check(self.persist_frames >= 1, "persist_frames", self.persist_frames, ">= 1")
         _check(self.horizon_frames >= 0, "horizon_frames", self.horizon_frames, ">= 0")
+        _check(self.refresh_frames >= 1, "refresh_frames", self.refresh_frames, ">= 1")
         _check(self.velocity_window >= 1, "velocity_window", self.velocity_window, ">= 1")
         _check(self.margin_gain >= 0, "margin_gain", self.margin_gain, ">= 0")
 
@@ -361,7 +367,7 @@ PERCEPTIBILITY_UNITS: Mapping[str, str] = MappingProxyType(
 #: Names of the options that shape an analysis, as ``pgv analyze`` / ``pgv batch`` and config files spell them.
 ANALYSIS_OPTIONS = frozenset(
     {"foas", "rule", "task", "depth", "hfov", "focal", "segments", "scales", "growth", "stride", "start", "end",
-     "kp", "kd", "pitch_kp", "pitch_kd", "policy", "persist", "horizon", "mask_centre"}
+     "kp", "kd", "pitch_kp", "pitch_kd", "policy", "persist", "horizon", "refresh", "mask_centre"}
 )
 # Options whose AnalysisParams field has another name.
 _FIELD_OF_OPTION = {"depth": "depth_m", "hfov": "hfov_deg", "focal": "focal_px"}
@@ -473,7 +479,8 @@ class AnalysisParams:
         if "mask_centre" in given:
             mask_kw["centre"] = given.pop("mask_centre")
         removal_kw = {name: given.pop(key) for key, name in
-                      (("policy", "policy"), ("persist", "persist_frames"), ("horizon", "horizon_frames"))
+                      (("policy", "policy"), ("persist", "persist_frames"), ("horizon", "horizon_frames"),
+                       ("refresh", "refresh_frames"))
                       if key in given}
         if "horizon_frames" in removal_kw:
             removal_kw["horizon_frames"] = float(removal_kw["horizon_frames"])

@@ -11,7 +11,11 @@ sits between the rule and the replacement (:data:`POLICIES`):
 * ``anticipate``: a flagged vertex is removed when its *predicted frames-to-exit* is at most ``horizon_frames``:
   the analyzed frames until it reaches the image border moving straight on at its tracked image velocity, shrunk
   by the rule's margin (below). A FOA with fewer than two reports borrows the median velocity of the FOAs that
-  have them (the image motion is mostly the camera's own, common to all FOAs); with none, it is at rest.
+  have them (the image motion is mostly the camera's own, common to all FOAs); with none, it is at rest;
+* ``hybrid``: ``anticipate``, and also a vertex flagged at ``refresh_frames`` consecutive analyzed frames (a long
+  ``persist``). FOAs follow physical points, so on an approach the hull of long-lived FOAs spreads with the image
+  and its centre stays on whichever physical point it started on; the refresh replaces the outer vertices that stay
+  flagged, near the most relevant point (design §5.3), so the hull, the servo's aim, stays on the salient target.
 
 Predicted frames-to-exit of FOA ``j`` (analyzed frames)::
 
@@ -174,6 +178,8 @@ class RemovalPolicy:
             removed = flags.copy()
         elif p.policy == "persist":
             removed = flags & (streak >= p.persist_frames)
-        else:
+        elif p.policy == "anticipate":
             removed = flags & (to_exit <= p.horizon_frames)
+        else:  # hybrid
+            removed = flags & ((to_exit <= p.horizon_frames) | (streak >= p.refresh_frames))
         return PolicyDecision(removed, flags, streak, to_exit, velocity)

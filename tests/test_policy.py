@@ -73,7 +73,7 @@ def test_rule_margins_are_positive_exactly_on_the_removed_vertices():
 
 
 def test_the_paper_rule_keeps_the_papers_every_frame_removal_by_default():
-    assert AnalysisParams().removal.policy == DEFAULT_POLICY == "anticipate"
+    assert AnalysisParams().removal.policy == DEFAULT_POLICY == "hybrid"
     assert AnalysisParams(rule="paper").removal.policy == "every"
     assert AnalysisParams.from_options(rule="paper").removal.policy == "every"
     assert AnalysisParams.from_options(rule="paper", policy="persist").removal.policy == "persist"
@@ -86,3 +86,13 @@ def test_the_paper_rule_keeps_the_papers_every_frame_removal_by_default():
     assert AnalysisParams.from_options(mask_centre="hull").mask.centre == "hull"
     with pytest.raises(ValueError, match="mask centre"):
         AnalysisParams.from_options(mask_centre="left")
+
+
+def test_hybrid_anticipates_and_refreshes_a_vertex_flagged_for_long():
+    policy = RemovalPolicy(RemovalParams(policy="hybrid", horizon_frames=2, refresh_frames=3, velocity_window=1), W, H)
+    removed = [decide(policy, [1, 2], [[100, 50], [190 + k, 50]], [True, True]).removed.tolist() for k in range(3)]
+    # id 2 moves right 1 px/frame: 7.5 frames from the border at frame 2, then 6.5 ... ; id 1 rests
+    assert removed == [[False, False], [False, False], [True, True]]
+    policy = RemovalPolicy(RemovalParams(policy="hybrid", horizon_frames=10, refresh_frames=3, velocity_window=1), W, H)
+    removed = [decide(policy, [1, 2], [[100, 50], [190 + k, 50]], [False, True]).removed.tolist() for k in range(2)]
+    assert removed == [[False, False], [False, True]]  # id 2 is 8.5 frames from the border: anticipated

@@ -63,9 +63,10 @@ __all__ = [
 #: Where the markdown table goes, relative to the repository root.
 DEFAULT_OUT = Path("docs/evaluation_suite.md")
 #: The configurations compared: (rule, removal policy). The paper literally, the former default (the reversed rule,
-#: removed every frame), and the reversed rule with persistence and with anticipation (the default).
+#: removed every frame), and the reversed rule with persistence, with anticipation, and with both (the default).
 DEFAULT_CONFIGS: tuple[tuple[str, str], ...] = (
     ("paper", "every"), ("contribution", "every"), ("contribution", "persist"), ("contribution", "anticipate"),
+    ("contribution", "hybrid"),
 )
 
 
@@ -427,11 +428,12 @@ class ClipRow:
     auc_velocity: float
 
 
-def evaluate_clip(video: Path, rule: str, policy: str, work_dir: Path) -> ClipRow:
-    """Analyze a real clip in one configuration and evaluate the run without truth."""
+def evaluate_clip(video: Path, rule: str, policy: str, work_dir: Path, motions: FrameMotions | None = None) -> ClipRow:
+    """Analyze a real clip in one configuration and evaluate the run without truth (``motions``: the clip's, if
+    already estimated)."""
     run_dir = work_dir / f"{video.stem}_{rule}_{policy}_run"
     analyze_video(video, run_dir, AnalysisParams.from_options(rule=rule, policy=policy), force=True)
-    report = evaluate_run(run_dir)
+    report = evaluate_run(run_dir, motions=motions)
     m = report["lookahead"]["overall"]
     return ClipRow(
         config=f"{rule}/{policy}", clip=video.name, frames=m["frames"], median_track=m["tracks"]["median"],
@@ -444,8 +446,11 @@ def evaluate_clip(video: Path, rule: str, policy: str, work_dir: Path) -> ClipRo
     )
 
 
-def _clip_job(job: tuple[Path, str, str, Path]) -> ClipRow:
-    return evaluate_clip(*job)
+def _clip_job(job: tuple[Path, tuple[tuple[str, str], ...], Path]) -> list[ClipRow]:
+    """Every configuration on one clip, with the clip's motions estimated once."""
+    video, configs, work_dir = job
+    motions = video_motions(video, 0, 10**9)
+    return [evaluate_clip(video, rule, policy, work_dir, motions) for rule, policy in configs]
 
 
 def clip_table(rows: Sequence[ClipRow]) -> str:
@@ -509,9 +514,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error(f"no .mp4 in {args.real}")
     with tempfile.TemporaryDirectory(prefix="pgv-suite-") as tmp:
         rows = run_suite(settings, Path(tmp), jobs=args.jobs)
-        todo = [(clip, rule, policy, Path(tmp)) for clip in clips for rule, policy in settings.configs]
+        todo = [(clip, settings.configs, Path(tmp)) for clip in clips]
         with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
-            real = list(pool.map(_clip_job, todo)) if todo else []
+            real = [r for rows in pool.map(_clip_job, todo) for r in rows] if todo else []
     text = document(rows, settings, command)
     if real:
         text += "\n".join([
