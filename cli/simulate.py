@@ -27,6 +27,7 @@ from pgv.perceptibility.params import AnalysisParams
 from pgv.synthetic import DiveSimulator, SimulationParams, TrajectoryParams, WaterParams
 from pgv.synthetic.closed_loop import (
     CENTRED_FRACTION,
+    CLOSED_LOOP_MASK_CENTRE,
     CentringSummary,
     VehicleParams,
     centring_summary,
@@ -92,6 +93,7 @@ def build_closed_loop(
     drift: float | None = None,
     drift_noise: float | None = None,
     drift_tau: float | None = None,
+    mask_centre: str | None = None,
 ) -> tuple[AnalysisParams, VehicleParams]:
     """The flying pipeline's parameters and the vehicle of the ``--closed-loop`` options (``None``: default).
 
@@ -109,7 +111,7 @@ def build_closed_loop(
         "drift_tau_s": drift_tau,
     }
     try:
-        analysis = AnalysisParams.from_options(kp=kp, kd=kd)
+        analysis = AnalysisParams.from_options(kp=kp, kd=kd, mask_centre=mask_centre or CLOSED_LOOP_MASK_CENTRE)
         vehicle = dataclasses.replace(_VEHICLE, **{k: v for k, v in given.items() if v is not None})
     except ValueError as exc:
         raise UsageError(str(exc)) from exc
@@ -158,6 +160,11 @@ def simulate(
         ),
     ] = False,
     kp: o.Kp = None,
+    mask_centre: Annotated[
+        str | None,
+        typer.Option("--mask-centre", help="Where the flying pipeline centres its attention mask: image or hull "
+                     f"(--closed-loop). [default: {CLOSED_LOOP_MASK_CENTRE}]"),
+    ] = None,
     kd: o.Kd = None,
     vehicle_tau: Annotated[
         float | None,
@@ -216,7 +223,8 @@ def simulate(
     """Render a synthetic dive: a camera approaching a reef target, with ground truth per frame."""
     if out.suffix.lower() != ".mp4":
         raise UsageError(f"--out must name an .mp4 file, got {str(out)!r}")
-    loop_options = {"--kp": kp, "--kd": kd, "--vehicle-tau": vehicle_tau, "--max-yaw-rate": max_yaw_rate,
+    loop_options = {"--kp": kp, "--kd": kd, "--mask-centre": mask_centre, "--vehicle-tau": vehicle_tau,
+                    "--max-yaw-rate": max_yaw_rate,
                     "--initial-yaw": initial_yaw, "--drift": drift, "--drift-noise": drift_noise,
                     "--drift-tau": drift_tau}
     stray = [name for name, value in loop_options.items() if value is not None]
@@ -235,7 +243,7 @@ def simulate(
     )
     analysis, vehicle = build_closed_loop(
         kp=kp, kd=kd, vehicle_tau=vehicle_tau, max_yaw_rate=max_yaw_rate, initial_yaw=initial_yaw,
-        drift=drift, drift_noise=drift_noise, drift_tau=drift_tau,
+        drift=drift, drift_noise=drift_noise, drift_tau=drift_tau, mask_centre=mask_centre,
     )
     n = params.frame_count
     simulator = DiveSimulator(params)

@@ -237,16 +237,20 @@ class MaskParams:
     boundaries_in_seconds : bool
         Whether ``boundaries`` are seconds (converted with the video's frame rate) rather than frames.
     centre : {"image", "hull"}
-        ``image``: the mask is centred on the image centre (the paper's "same coordinate center");
-        ``hull``: on the servo's hull centre of the previous analyzed frame (the image centre until there is one),
-        shifted to stay inside the image, so the mask follows the tracked target; the scales are the same.
+        ``image``: the mask is centred on the image centre (the paper's "same coordinate center"; the default of
+        ``pgv analyze``); ``hull``: on the servo's hull centre of the previous analyzed frame (the image centre until
+        there is one), shifted to stay inside the image, so the mask follows the tracked target; the scales are the
+        same. ``hull`` is the closed loop's default (:data:`pgv.synthetic.closed_loop.CLOSED_LOOP_MASK_CENTRE`),
+        where the vehicle turns towards the hull and so keeps the mask near the image centre; on a recorded video
+        nothing turns the camera, and a mask that follows the hull follows the replacements towards the most
+        salient point and wanders off (README, "Does it work?").
     """
 
     scales: tuple[float, ...] = (1 / 3, 1 / 2, 1.0)
     growth: str = "step"
     boundaries: tuple[float, ...] | None = None
     boundaries_in_seconds: bool = False
-    centre: str = "hull"
+    centre: str = "image"
 
     def __post_init__(self) -> None:
         if not self.scales:

@@ -25,7 +25,13 @@ from typing import Any
 
 from pgv.perceptibility.params import MASK_CENTRES, POLICIES, RULES, AnalysisParams
 from pgv.synthetic import DiveSimulator, SimulationParams
-from pgv.synthetic.closed_loop import VehicleParams, centring_summary, fly_closed_loop, open_loop_truths
+from pgv.synthetic.closed_loop import (
+    CLOSED_LOOP_MASK_CENTRE,
+    VehicleParams,
+    centring_summary,
+    fly_closed_loop,
+    open_loop_truths,
+)
 
 __all__ = ["SCENARIOS", "main", "scenario_row"]
 
@@ -69,7 +75,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--seeds", type=lambda s: _numbers(s, int), default=(7, 11, 12), help="default 7,11,12")
     parser.add_argument("--kp", type=float, default=None, help="yaw kp (default: ServoParams)")
     parser.add_argument("--kd", type=float, default=None, help="yaw kd (default: ServoParams)")
-    parser.add_argument("--mask-centre", choices=MASK_CENTRES, default=None, help="default: MaskParams")
+    parser.add_argument("--mask-centre", choices=MASK_CENTRES, default=CLOSED_LOOP_MASK_CENTRE,
+                        help=f"default {CLOSED_LOOP_MASK_CENTRE}, as pgv simulate --closed-loop")
     parser.add_argument("--policy", choices=POLICIES, default=None, help="default: the rule's")
     parser.add_argument("--rule", choices=RULES, default=None, help="default: DEFAULT_RULE")
     parser.add_argument("--persist", type=int, default=None, help="persist_frames (default: RemovalParams)")

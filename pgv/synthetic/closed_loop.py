@@ -46,6 +46,7 @@ from pgv.synthetic.render import DiveSimulator, FrameTruth, SimulatedFrame
 
 __all__ = [
     "CENTRED_FRACTION",
+    "CLOSED_LOOP_MASK_CENTRE",
     "CentringSummary",
     "ClosedLoopFrame",
     "VehicleParams",
@@ -56,6 +57,10 @@ __all__ = [
     "open_loop_yaw",
     "yaw_disturbance",
 ]
+
+#: Where the flying pipeline centres its attention mask by default: on the hull it steers towards
+#: (:class:`pgv.perceptibility.params.MaskParams`), so a target that drifts off centre keeps its FOAs.
+CLOSED_LOOP_MASK_CENTRE = "hull"
 
 #: Random stream of the yaw drift: ``default_rng([seed, 7])``, after the streams 1–6 of :mod:`.render`.
 _DISTURBANCE = 7
@@ -232,8 +237,9 @@ def fly_closed_loop(
     simulator : DiveSimulator
         The dive: scene, approach with its sway, renderer.
     params : AnalysisParams, optional
-        The pipeline that flies (default: ``pgv analyze``'s defaults); it analyzes every frame (``stride``,
-        ``start`` and ``end`` are ignored) with the simulated camera's true intrinsics.
+        The pipeline that flies (default: ``pgv analyze``'s defaults with the mask centred on the hull,
+        :data:`CLOSED_LOOP_MASK_CENTRE`); it analyzes every frame (``stride``, ``start`` and ``end`` are ignored)
+        with the simulated camera's true intrinsics.
     vehicle : VehicleParams, optional
         The vehicle's yaw response and disturbance (default :class:`VehicleParams`, with its drift); the
         disturbance is drawn from ``simulator.params.seed``.
@@ -243,7 +249,7 @@ def fly_closed_loop(
     ClosedLoopFrame
         In frame order.
     """
-    params = params or AnalysisParams()
+    params = params or AnalysisParams.from_options(mask_centre=CLOSED_LOOP_MASK_CENTRE)
     fps = simulator.params.fps
     n = simulator.frame_count
     analyzer = Analyzer(simulator.camera, params, MaskSchedule(n, fps, params.mask))
