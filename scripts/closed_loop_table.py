@@ -80,11 +80,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--policy", choices=POLICIES, default=None, help="default: the rule's")
     parser.add_argument("--rule", choices=RULES, default=None, help="default: DEFAULT_RULE")
     parser.add_argument("--persist", type=int, default=None, help="persist_frames (default: RemovalParams)")
+    parser.add_argument("--refresh", type=int, default=None, help="refresh_frames (default: RemovalParams)")
     parser.add_argument("--scenario", action="append", choices=list(SCENARIOS), help="only these (repeatable)")
     parser.add_argument("--jobs", type=int, default=2, help="dives at once (default 2)")
     args = parser.parse_args(argv)
     options = {k: v for k, v in {"kp": args.kp, "kd": args.kd, "mask_centre": args.mask_centre,
-                                 "policy": args.policy, "rule": args.rule, "persist": args.persist}.items()
+                                 "policy": args.policy, "rule": args.rule, "persist": args.persist,
+                                 "refresh": args.refresh}.items()
                if v is not None}
     try:
         analysis = AnalysisParams.from_options(**options)
