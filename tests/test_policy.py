@@ -73,7 +73,7 @@ def test_rule_margins_are_positive_exactly_on_the_removed_vertices():
 
 
 def test_the_paper_rule_keeps_the_papers_every_frame_removal_by_default():
-    assert AnalysisParams().removal.policy == DEFAULT_POLICY == "hybrid"
+    assert AnalysisParams().removal.policy == DEFAULT_POLICY == "anticipate"
     assert AnalysisParams(rule="paper").removal.policy == "every"
     assert AnalysisParams.from_options(rule="paper").removal.policy == "every"
     assert AnalysisParams.from_options(rule="paper", policy="persist").removal.policy == "persist"
