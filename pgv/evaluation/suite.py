@@ -384,8 +384,8 @@ def document(rows: Sequence[DiveRow], settings: SuiteSettings, command: str) -> 
         f"Dives: `pgv simulate` defaults (8 m to 1 m approach, {TrajectoryParams.sway_deg:g}° sway bound) at "
         f"{settings.width}×{settings.height}, {settings.duration_s:g} s at {settings.fps:g} frames/s, seeds "
         f"{', '.join(map(str, settings.seeds))}, turbidity {', '.join(f'{t:g}' for t in settings.turbidities)} "
-        f"(default {WaterParams.turbidity:g}). Analysis: `pgv analyze --rule RULE --policy POLICY` for each "
-        f"configuration, defaults otherwise (task `{analysis.task}`, {analysis.tracking.n_foas} FOAs, removal "
+        f"(default {WaterParams.turbidity:g}). Analysis: `pgv analyze` with `rule = RULE` and `policy = POLICY` "
+        f"for each configuration, defaults otherwise (task `{analysis.task}`, {analysis.tracking.n_foas} FOAs, removal "
         f"horizon {analysis.removal.horizon_frames:g} frames, persistence {analysis.removal.persist_frames} "
         "frames). Evaluation: `pgv evaluate` defaults (K = 10 frames), with the truth and the look-ahead labels.",
         "",
