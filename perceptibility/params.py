@@ -322,7 +322,7 @@ class RemovalParams:
     persist_frames : int
         ``persist``: consecutive analyzed frames a vertex must be flagged before it is removed.
     horizon_frames : float
-        ``anticipate``: a flagged vertex is removed when its predicted frames-to-exit (analyzed frames) is at most
+        ``anticipate``: a hull vertex is removed when its predicted frames-to-exit (analyzed frames) is at most
         this.
     refresh_frames : int
         ``hybrid``: consecutive analyzed frames a vertex must be flagged before it is removed even though no exit is

@@ -8,7 +8,7 @@ sits between the rule and the replacement (:data:`POLICIES`):
 * ``every``: the paper's procedure: every flagged vertex is removed at the frame it is flagged;
 * ``persist``: a vertex is removed when it has been flagged at ``persist_frames`` consecutive analyzed frames
   (a vertex that stops being flagged, or stops being a vertex, starts counting again);
-* ``anticipate``: a flagged vertex is removed when its *predicted frames-to-exit* is at most ``horizon_frames``:
+* ``anticipate``: a hull vertex is removed when its *predicted frames-to-exit* is at most ``horizon_frames``:
   the analyzed frames until it reaches the image border moving straight on at its tracked image velocity, shrunk
   by the rule's margin (below). A FOA with fewer than two reports borrows the median velocity of the FOAs that
   have them (the image motion is mostly the camera's own, common to all FOAs); with none, it is at rest;
@@ -21,6 +21,10 @@ Predicted frames-to-exit of FOA ``j`` (analyzed frames)::
 
     d_j = min over axes of (border − x_j) / v_j   (the border the velocity points at; inf at rest; 0 past it)
     T_j = d_j / (1 + margin_gain · max(m_j, 0))
+
+A vertex the rule does not flag (``m_j <= 0``) is removed on its own predicted exit ``d_j``: the rule's flag is not
+required, since under ``rot2`` a vertex near the middle of an image edge is not among the farthest from the centre
+and so is not flagged, yet it is the one about to leave when the image moves across that edge.
 
 with ``v_j`` the finite difference of the FOA's positions ``velocity_window`` analyzed frames apart (or its first
 report, if it has fewer) and ``m_j`` the rule's signed relative margin past its threshold ``τ``
@@ -95,7 +99,7 @@ class PolicyDecision:
     Attributes
     ----------
     removed : (n,) ndarray, bool
-        The FOAs to remove (always a subset of the flagged vertices).
+        The FOAs to remove (always hull vertices; flagged ones for ``every`` and ``persist``).
     flagged : (n,) ndarray, bool
         The vertices the rule flagged at this frame.
     streak : (n,) ndarray, int
@@ -178,8 +182,9 @@ class RemovalPolicy:
             removed = flags.copy()
         elif p.policy == "persist":
             removed = flags & (streak >= p.persist_frames)
-        elif p.policy == "anticipate":
-            removed = flags & (to_exit <= p.horizon_frames)
-        else:  # hybrid
-            removed = flags & ((to_exit <= p.horizon_frames) | (streak >= p.refresh_frames))
+        else:
+            vertex = np.isfinite(m)  # the rule's margins exist on the hull vertices only
+            removed = vertex & (to_exit <= p.horizon_frames)
+            if p.policy == "hybrid":
+                removed |= flags & (streak >= p.refresh_frames)
         return PolicyDecision(removed, flags, streak, to_exit, velocity)

@@ -33,15 +33,18 @@ def test_persist_waits_for_consecutive_flags_and_restarts_after_a_gap():
     assert decide(policy, [1, 2], xy, [True, True]).streak.tolist() == [2, 4]
 
 
-def test_anticipate_removes_a_flagged_vertex_about_to_cross_the_border_only():
+def test_anticipate_removes_a_vertex_about_to_cross_the_border_only():
     policy = RemovalPolicy(RemovalParams(policy="anticipate", horizon_frames=5, velocity_window=1, margin_gain=0), W, H)
-    # id 1 moves right at 10 px/frame from x = 120; id 2 rests; id 3 moves right but is not flagged.
-    decide(policy, [1, 2, 3], [[120, 50], [190, 50], [120, 20]], [True, True, False])
-    d = decide(policy, [1, 2, 3], [[130, 50], [190, 50], [130, 20]], [True, True, False])
+    # id 1 moves right at 10 px/frame from x = 120; id 2 rests; id 3 moves right too but is not a hull vertex (NaN
+    # margin); id 4 moves right, is a vertex, and is not flagged by the rule.
+    margin = [0.5, 0.5, np.nan, -0.2]
+    flags = [True, True, False, False]
+    decide(policy, [1, 2, 3, 4], [[120, 50], [190, 50], [120, 20], [120, 80]], flags, margin)
+    d = decide(policy, [1, 2, 3, 4], [[130, 50], [190, 50], [130, 20], [130, 80]], flags, margin)
     assert d.velocity[0] == pytest.approx([10, 0]) and d.frames_to_exit[0] == pytest.approx((199.5 - 130) / 10)
     assert not d.removed.any()  # 6.95 frames > 5
-    d = decide(policy, [1, 2, 3], [[150, 50], [190, 50], [150, 20]], [True, True, False])
-    assert d.removed.tolist() == [True, False, False]
+    d = decide(policy, [1, 2, 3, 4], [[150, 50], [190, 50], [150, 20], [150, 80]], flags, margin)
+    assert d.removed.tolist() == [True, False, False, True]
     assert math.isinf(d.frames_to_exit[1])
 
 
