@@ -275,13 +275,14 @@ class ServoParams:
 
     The yaw defaults are tuned on closed-loop synthetic dives (``pgv simulate --closed-loop``, 640 × 360,
     f = 320 px; :mod:`pgv.synthetic.closed_loop`; ``scripts/closed_loop_table.py``). The plant is ``ė ≈ -f·r``,
-    so ``kp`` sets a loop time constant ``1 / (f·kp)``: 1.6 s at f = 320 px. When FOAs were replaced every frame the
+    so ``kp`` sets a loop time constant ``1 / (f·kp)``: 1.0 s at f = 320 px. When FOAs were replaced every frame the
     hull centre jumped whenever FOAs were replaced and a derivative term turned each jump into a yaw-rate spike, so
     ``kd`` was 0; with the default removal policy (:mod:`pgv.perceptibility.policy`) FOAs live for tens of frames
-    and the hull centre moves smoothly (median 0.6 px per frame on the sample), so the loop is PD. A faster loop
-    (``kp = 0.004``, ``kd = 0.0004``) rejected a strong (15°) sway better but centred worse on other dives (README,
-    "Closed loop"). The gains are per pixel: for frames of another width, scale them by ``640 / width`` to keep the
-    time constant.
+    and the hull centre moves smoothly (median 0.6 px per frame on the sample), so the loop is PD. Over the README's
+    15 closed-loop dives (``scripts/closed_loop_table.py``) ``kp = 0.003``, ``kd = 0.0003`` centred 14 in >= 90% of
+    frames, ``kp = 0.002``, ``kd = 0.0002`` 13, and ``kp = 0.004``, ``kd = 0.0004`` rejected a strong (15°) sway
+    better but centred worse on other dives (README, "Closed loop"). The gains are per pixel: for frames of another
+    width, scale them by ``640 / width`` to keep the time constant.
 
     Attributes
     ----------
@@ -293,8 +294,8 @@ class ServoParams:
         The same for pitch on the vertical error; 0 disables the pitch command (the paper steers yaw only).
     """
 
-    yaw_kp: float = 0.002
-    yaw_kd: float = 0.0002
+    yaw_kp: float = 0.003
+    yaw_kd: float = 0.0003
     pitch_kp: float = 0.0
     pitch_kd: float = 0.0
 
