@@ -15,7 +15,15 @@ from typing import Annotated, Any, Literal
 import typer
 
 from pgv.errors import UsageError
-from pgv.perceptibility.params import ANALYSIS_OPTIONS, MASK_GROWTHS, RULES, TASKS, AnalysisParams
+from pgv.perceptibility.params import (
+    ANALYSIS_OPTIONS,
+    MASK_CENTRES,
+    MASK_GROWTHS,
+    POLICIES,
+    RULES,
+    TASKS,
+    AnalysisParams,
+)
 
 __all__ = ["ANALYSIS_OPTIONS", "analysis_options", "build_params"]
 
@@ -58,6 +66,29 @@ Kp = Annotated[
 Kd = Annotated[
     float | None, typer.Option("--kd", help=f"Yaw derivative gain, rad per px. [default: {_D.servo.yaw_kd:g}]")
 ]
+Policy = Annotated[
+    Literal[POLICIES] | None,  # type: ignore[valid-type]
+    typer.Option("--policy", help="Removal policy on top of the rule: every frame (the paper), after --persist "
+                 "flagged frames, when an exit is predicted within --horizon frames (anticipate), or anticipate with "
+                 "a --refresh. [default: anticipate; every with --rule paper]"),
+]
+Persist = Annotated[
+    int | None, typer.Option("--persist", metavar="FRAMES", help="persist: flagged frames before a vertex is "
+                             f"removed. [default: {_D.removal.persist_frames}]"),
+]
+Horizon = Annotated[
+    float | None, typer.Option("--horizon", metavar="FRAMES", help="anticipate: remove a hull vertex whose predicted "
+                               f"frames-to-exit is at most this. [default: {_D.removal.horizon_frames:g}]"),
+]
+Refresh = Annotated[
+    int | None, typer.Option("--refresh", metavar="FRAMES", help="hybrid: flagged frames after which a vertex is "
+                             f"removed with no exit predicted. [default: {_D.removal.refresh_frames}]"),
+]
+MaskCentre = Annotated[
+    Literal[MASK_CENTRES] | None,  # type: ignore[valid-type]
+    typer.Option("--mask-centre", help="Centre of the attention mask: the image's, or the tracked hull's. "
+                 f"[default: {_D.mask.centre}]"),
+]
 Overlay = Annotated[bool | None, typer.Option("--overlay/--no-overlay", help="Also write RUN/overlay.mp4.")]
 Force = Annotated[bool, typer.Option("--force", help="Redo run folders that already hold a run.")]
 Json = Annotated[bool, typer.Option("--json", help="Print a JSON summary on stdout.")]
@@ -68,7 +99,8 @@ Quiet = Annotated[bool, typer.Option("--quiet", "-q", help="No progress or summa
 _SHARED: tuple[tuple[str, Any], ...] = (
     ("config", Config), ("foas", Foas), ("rule", Rule), ("task", Task), ("depth", Depth), ("hfov", Hfov),
     ("focal", Focal), ("segments", Segments), ("scales", Scales), ("growth", Growth), ("stride", Stride),
-    ("start", Start), ("end", End), ("kp", Kp), ("kd", Kd), ("overlay", Overlay),
+    ("start", Start), ("end", End), ("kp", Kp), ("kd", Kd), ("policy", Policy), ("persist", Persist),
+    ("horizon", Horizon), ("refresh", Refresh), ("mask_centre", MaskCentre), ("overlay", Overlay),
 )
 
 

@@ -17,15 +17,19 @@ from typing import Any
 
 __all__ = [
     "ANALYSIS_OPTIONS",
+    "DEFAULT_POLICY",
     "DEFAULT_RULE",
+    "MASK_CENTRES",
     "MASK_GROWTHS",
     "PERCEPTIBILITY_UNITS",
+    "POLICIES",
     "RULES",
     "TASKS",
     "TASK_COMPONENTS",
     "AnalysisParams",
     "AttentionParams",
     "MaskParams",
+    "RemovalParams",
     "ServoParams",
     "SuperpixelParams",
     "TrackingParams",
@@ -212,6 +216,9 @@ class TrackingParams:
 # --- mask schedule, servo and the whole analysis (design §6, §7, §11) ---------------------------------------
 
 MASK_GROWTHS = ("step", "linear")
+#: Where the attention mask is centred (:mod:`pgv.perceptibility.mask`): on the image centre (the paper) or on the
+#: hull centre of the previous frame's kept FOAs.
+MASK_CENTRES = ("image", "hull")
 
 
 @dataclass(frozen=True)
@@ -229,12 +236,21 @@ class MaskParams:
         First frame (or second) of each segment; ``None`` splits the analyzed frames into equal parts.
     boundaries_in_seconds : bool
         Whether ``boundaries`` are seconds (converted with the video's frame rate) rather than frames.
+    centre : {"image", "hull"}
+        ``image``: the mask is centred on the image centre (the paper's "same coordinate center"; the default of
+        ``pgv analyze``); ``hull``: on the servo's hull centre of the previous analyzed frame (the image centre until
+        there is one), shifted to stay inside the image, so the mask follows the tracked target; the scales are the
+        same. ``hull`` is the closed loop's default (:data:`pgv.synthetic.closed_loop.CLOSED_LOOP_MASK_CENTRE`),
+        where the vehicle turns towards the hull and so keeps the mask near the image centre; on a recorded video
+        nothing turns the camera, and a mask that follows the hull follows the replacements towards the most
+        salient point and wanders off (README, "Does it work?").
     """
 
     scales: tuple[float, ...] = (1 / 3, 1 / 2, 1.0)
     growth: str = "step"
     boundaries: tuple[float, ...] | None = None
     boundaries_in_seconds: bool = False
+    centre: str = "image"
 
     def __post_init__(self) -> None:
         if not self.scales:
@@ -244,6 +260,8 @@ class MaskParams:
                 raise ValueError(f"mask scale must be in (0, 1], got {s!r}")
         if self.growth not in MASK_GROWTHS:
             raise ValueError(f"growth must be one of {MASK_GROWTHS}, got {self.growth!r}")
+        if self.centre not in MASK_CENTRES:
+            raise ValueError(f"mask centre must be one of {', '.join(MASK_CENTRES)}, got {self.centre!r}")
         if self.boundaries is not None:
             if len(self.boundaries) != len(self.scales):
                 raise ValueError(f"{len(self.boundaries)} segment boundaries given for {len(self.scales)} mask scales")
@@ -258,13 +276,15 @@ class ServoParams:
     """PD visual-servo gains (design §7): ``r = kp·e + kd·de/dt`` with the error ``e`` in pixels.
 
     The yaw defaults are tuned on closed-loop synthetic dives (``pgv simulate --closed-loop``, 640 × 360,
-    f = 320 px; :mod:`pgv.synthetic.closed_loop`). The plant is ``ė ≈ -f·r``, so ``kp`` sets a loop
-    time constant ``1 / (f·kp)``: 1.6 s at f = 320 px. Faster loops (``kp`` >= 0.004) centred the target worse,
-    because they pass on more of the hull centre's jitter; ``kp`` from 0.0015 to 0.003 did equally well. The
-    derivative term is off: the hull centre jumps whenever FOAs are replaced, and ``kd = 0.0002`` turned each jump
-    into a yaw-rate spike (the median target offset grew by 20–60 % on dives with sway only, with no consistent gain
-    on dives that start off heading). The gains are per pixel: for frames of another width, scale them by
-    ``640 / width`` to keep the time constant.
+    f = 320 px; :mod:`pgv.synthetic.closed_loop`; ``scripts/closed_loop_table.py``). The plant is ``ė ≈ -f·r``,
+    so ``kp`` sets a loop time constant ``1 / (f·kp)``: 1.0 s at f = 320 px. When FOAs were replaced every frame the
+    hull centre jumped whenever FOAs were replaced and a derivative term turned each jump into a yaw-rate spike, so
+    ``kd`` was 0; with the default removal policy (:mod:`pgv.perceptibility.policy`) FOAs live for tens of frames
+    and the hull centre moves smoothly (median 0.6 px per frame on the sample), so the loop is PD. Over the README's
+    15 closed-loop dives (``scripts/closed_loop_table.py``) ``kp = 0.003``, ``kd = 0.0003`` centred 14 in >= 90% of
+    frames, ``kp = 0.002``, ``kd = 0.0002`` 13, and ``kp = 0.004``, ``kd = 0.0004`` rejected a strong (15°) sway
+    better but centred worse on other dives (README, "Closed loop"). The gains are per pixel: for frames of another
+    width, scale them by ``640 / width`` to keep the time constant.
 
     Attributes
     ----------
@@ -276,8 +296,8 @@ class ServoParams:
         The same for pitch on the vertical error; 0 disables the pitch command (the paper steers yaw only).
     """
 
-    yaw_kp: float = 0.002
-    yaw_kd: float = 0.0
+    yaw_kp: float = 0.003
+    yaw_kd: float = 0.0003
     pitch_kp: float = 0.0
     pitch_kd: float = 0.0
 
@@ -285,6 +305,54 @@ class ServoParams:
         for name in ("yaw_kp", "yaw_kd", "pitch_kp", "pitch_kd"):
             if not math.isfinite(getattr(self, name)):
                 raise ValueError(f"servo gain {name} must be finite, got {getattr(self, name)!r}")
+
+
+#: Removal policies (:mod:`pgv.perceptibility.policy`): which flagged vertices are removed, and when.
+POLICIES: tuple[str, ...] = ("every", "persist", "anticipate", "hybrid")
+#: The default policy of every rule but ``paper`` (whose default is the paper's ``every``); README, "Does it work?".
+DEFAULT_POLICY = "anticipate"
+
+
+@dataclass(frozen=True)
+class RemovalParams:
+    """Removal policy on top of the rule (:mod:`pgv.perceptibility.policy`; design §3).
+
+    Attributes
+    ----------
+    policy : {"every", "persist", "anticipate", "hybrid"}, optional
+        ``None`` picks the rule's default: ``every`` for ``paper`` (the paper, literally), :data:`DEFAULT_POLICY`
+        for the others (:class:`AnalysisParams` resolves it).
+    persist_frames : int
+        ``persist``: consecutive analyzed frames a vertex must be flagged before it is removed.
+    horizon_frames : float
+        ``anticipate``: a hull vertex is removed when its predicted frames-to-exit (analyzed frames) is at most
+        this.
+    refresh_frames : int
+        ``hybrid``: consecutive analyzed frames a vertex must be flagged before it is removed even though no exit is
+        predicted (1 s at 20 frames/s).
+    velocity_window : int
+        Analyzed frames over which a FOA's image velocity is differentiated.
+    margin_gain : float
+        How much the rule's margin shortens the predicted frames-to-exit (``T = d / (1 + gain · margin)``); 0
+        ignores the margin.
+    """
+
+    policy: str | None = None
+    persist_frames: int = 5
+    horizon_frames: float = 10.0
+    refresh_frames: int = 20
+    velocity_window: int = 3
+    margin_gain: float = 1.0
+
+    def __post_init__(self) -> None:
+        _check_numbers(self)
+        if self.policy is not None and self.policy not in POLICIES:
+            raise ValueError(f"policy must be one of {', '.join(POLICIES)}; got {self.policy!r}")
+        _check(self.persist_frames >= 1, "persist_frames", self.persist_frames, ">= 1")
+        _check(self.horizon_frames >= 0, "horizon_frames", self.horizon_frames, ">= 0")
+        _check(self.refresh_frames >= 1, "refresh_frames", self.refresh_frames, ">= 1")
+        _check(self.velocity_window >= 1, "velocity_window", self.velocity_window, ">= 1")
+        _check(self.margin_gain >= 0, "margin_gain", self.margin_gain, ">= 0")
 
 
 #: Vertex classification rules (Section IV-A; :mod:`pgv.perceptibility.classify` applies them).
@@ -306,7 +374,7 @@ PERCEPTIBILITY_UNITS: Mapping[str, str] = MappingProxyType(
 #: Names of the options that shape an analysis, as ``pgv analyze`` / ``pgv batch`` and config files spell them.
 ANALYSIS_OPTIONS = frozenset(
     {"foas", "rule", "task", "depth", "hfov", "focal", "segments", "scales", "growth", "stride", "start", "end",
-     "kp", "kd", "pitch_kp", "pitch_kd"}
+     "kp", "kd", "pitch_kp", "pitch_kd", "policy", "persist", "horizon", "refresh", "mask_centre"}
 )
 # Options whose AnalysisParams field has another name.
 _FIELD_OF_OPTION = {"depth": "depth_m", "hfov": "hfov_deg", "focal": "focal_px"}
@@ -348,6 +416,7 @@ class AnalysisParams:
     tracking: TrackingParams = field(default_factory=TrackingParams)
     mask: MaskParams = field(default_factory=MaskParams)
     servo: ServoParams = field(default_factory=ServoParams)
+    removal: RemovalParams = field(default_factory=RemovalParams)
     rule: str = DEFAULT_RULE
     task: str = "rot2"
     depth_m: float | None = None
@@ -362,6 +431,9 @@ class AnalysisParams:
             raise ValueError(f"rule must be one of {', '.join(RULES)}; got {self.rule!r}")
         if self.task not in TASKS:
             raise ValueError(f"task must be one of {', '.join(TASKS)}; got {self.task!r}")
+        if self.removal.policy is None:  # the rule's default policy, recorded as such in the manifest
+            policy = "every" if self.rule == "paper" else DEFAULT_POLICY
+            object.__setattr__(self, "removal", replace(self.removal, policy=policy))
         if self.task == "full6" and (self.depth_m is None or not self.depth_m > 0):
             raise ValueError("task full6 needs a positive --depth in metres")
         if self.depth_m is not None and not (math.isfinite(self.depth_m) and self.depth_m > 0):
@@ -430,6 +502,14 @@ class AnalysisParams:
             mask_kw["scales"] = parse_scales(scales) if isinstance(scales, str) else tuple(float(s) for s in scales)
         if "growth" in given:
             mask_kw["growth"] = given.pop("growth")
+        if "mask_centre" in given:
+            mask_kw["centre"] = given.pop("mask_centre")
+        removal_kw = {name: given.pop(key) for key, name in
+                      (("policy", "policy"), ("persist", "persist_frames"), ("horizon", "horizon_frames"),
+                       ("refresh", "refresh_frames"))
+                      if key in given}
+        if "horizon_frames" in removal_kw:
+            removal_kw["horizon_frames"] = float(removal_kw["horizon_frames"])
         if "boundaries" in mask_kw and "scales" not in mask_kw and len(mask_kw["boundaries"]) != len(base.mask.scales):
             raise ValueError(f"{len(mask_kw['boundaries'])} segment boundaries need as many --scales")
         servo_kw = {f"yaw_{k}": float(given.pop(k)) for k in ("kp", "kd") if k in given}
@@ -439,6 +519,7 @@ class AnalysisParams:
             tracking=tracking,
             mask=replace(base.mask, **mask_kw),
             servo=replace(base.servo, **servo_kw),
+            removal=RemovalParams(**removal_kw),
             **renamed,
         )
 
