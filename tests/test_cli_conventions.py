@@ -87,7 +87,7 @@ def test_every_command_answers_dash_h_with_clean_metavars(command):
 def test_arguments_read_video_run_and_truth():
     assert invoke("analyze", "-h").stdout.splitlines()[0] == "Usage: pgv analyze [OPTIONS] VIDEO..."
     assert invoke("plot", "-h").stdout.splitlines()[0] == "Usage: pgv plot [OPTIONS] RUN..."
-    assert invoke("evaluate", "-h").stdout.splitlines()[0] == "Usage: pgv evaluate [OPTIONS] RUN TRUTH"
+    assert invoke("evaluate", "-h").stdout.splitlines()[0] == "Usage: pgv evaluate [OPTIONS] RUN [TRUTH]"
     assert invoke("export", "-h").stdout.splitlines()[0] == "Usage: pgv export [OPTIONS] RUN..."
     assert "--foas INTEGER" in invoke("analyze", "-h").stdout
     assert "-o, --out PATH" in invoke("analyze", "-h").stdout

@@ -27,9 +27,10 @@ runner = CliRunner()
 
 @pytest.fixture(scope="module")
 def sample_run(tmp_path_factory):
-    """The sample dive, analyzed with the defaults (its first 60 frames: three segments of 20)."""
+    """The sample dive's first 60 frames (three segments of 20), removing with the paper's every-frame policy so that
+    removed vertices are exported too (the default policy removes only what is about to leave: few in 60 frames)."""
     run = tmp_path_factory.mktemp("sample") / "reef_approach"
-    analyze_video(SAMPLE, run, AnalysisParams.from_options(end=60))
+    analyze_video(SAMPLE, run, AnalysisParams.from_options(end=60, policy="every"))
     return run
 
 
