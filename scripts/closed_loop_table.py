@@ -5,7 +5,7 @@ For every scenario of the README's closed-loop table and every seed, the dive of
 written) is flown with the given analysis options and compared with the same vehicle open loop
 (:func:`pgv.synthetic.closed_loop.open_loop_truths`). One row per scenario and seed: the fraction of frames with the
 target centre within 10% of the image width of the image centre horizontally, and the median and 90th percentile of
-``|dx|`` (:func:`pgv.synthetic.closed_loop.centring_summary`), the same figures ``pgv simulate --closed-loop --json``
+``|dx|`` (:func:`pgv.evaluation.centring.centring_summary`), the same figures ``pgv simulate --closed-loop --json``
 prints.
 
 Usage::
@@ -23,12 +23,13 @@ from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
+from pgv.evaluation.centring import centring_summary
+from pgv.evaluation.suite import numbers_argument
 from pgv.perceptibility.params import MASK_CENTRES, POLICIES, RULES, AnalysisParams
 from pgv.synthetic import DiveSimulator, SimulationParams
 from pgv.synthetic.closed_loop import (
     CLOSED_LOOP_MASK_CENTRE,
     VehicleParams,
-    centring_summary,
     fly_closed_loop,
     open_loop_truths,
 )
@@ -62,17 +63,10 @@ def scenario_row(job: tuple[str, int, dict[str, Any]]) -> dict[str, Any]:
     return {"scenario": name, "seed": seed, "closed": closed, "open": opened}
 
 
-def _numbers(text: str, kind: type) -> tuple:
-    try:
-        return tuple(kind(v) for v in text.split(",") if v.strip())
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """Fly every scenario at every seed, print one markdown table; returns the exit code."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--seeds", type=lambda s: _numbers(s, int), default=(7, 11, 12), help="default 7,11,12")
+    parser.add_argument("--seeds", type=lambda s: numbers_argument(s, int), default=(7, 11, 12), help="default 7,11,12")
     parser.add_argument("--kp", type=float, default=None, help="yaw kp (default: ServoParams)")
     parser.add_argument("--kd", type=float, default=None, help="yaw kd (default: ServoParams)")
     parser.add_argument("--mask-centre", choices=MASK_CENTRES, default=CLOSED_LOOP_MASK_CENTRE,

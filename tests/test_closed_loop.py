@@ -279,3 +279,13 @@ def test_the_drift_options_reach_the_vehicle_and_the_open_loop_comparison(tmp_pa
         expected.median_abs_dx_px)
     bad = runner.invoke(app, [*CLI, "--closed-loop", "--drift-tau", "0", "--out", str(tmp_path / "e.mp4")])
     assert bad.exit_code == 2 and "drift_tau_s" in bad.stderr
+
+
+def test_the_closed_loop_table_script_loads():
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "scripts" / "closed_loop_table.py"
+    done = subprocess.run([sys.executable, str(script), "--help"], capture_output=True, text=True, check=False)
+    assert done.returncode == 0 and "--seeds" in done.stdout, done.stderr

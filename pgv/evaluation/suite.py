@@ -473,7 +473,8 @@ def _jobs_default() -> int:
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 
 
-def _numbers(text: str, kind: type) -> tuple:
+def numbers_argument(text: str, kind: type) -> tuple:
+    """An argparse value of comma-separated numbers of type ``kind`` (``--seeds 1,2,3``)."""
     try:
         return tuple(kind(v) for v in text.split(",") if v.strip())
     except ValueError:
@@ -484,9 +485,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run the suite, print the table, write the markdown; returns the exit code."""
     defaults = SuiteSettings()
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--seeds", type=lambda s: _numbers(s, int), default=defaults.seeds,
+    parser.add_argument("--seeds", type=lambda s: numbers_argument(s, int), default=defaults.seeds,
                         help="comma-separated seeds (default 1,2,3,4,5)")
-    parser.add_argument("--turbidity", type=lambda s: _numbers(s, float), default=defaults.turbidities,
+    parser.add_argument("--turbidity", type=lambda s: numbers_argument(s, float), default=defaults.turbidities,
                         help="comma-separated turbidity levels (default 1,2.5)")
     parser.add_argument("--size", default=f"{defaults.width}x{defaults.height}", help="frame size WIDTHxHEIGHT")
     parser.add_argument("--duration", type=float, default=defaults.duration_s, help="dive length, seconds")
