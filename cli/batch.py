@@ -9,12 +9,15 @@ interrupted (finished runs stay complete; the same command again resumes).
 
 from __future__ import annotations
 
+import contextlib
+import json
 import os
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
+from pgv.atomic import write_text_atomic
 from pgv.batch import DEFAULT_PATTERNS, SCHEDULER_LOCAL
 from pgv.cli import options as o
 from pgv.cli import output
@@ -23,17 +26,19 @@ from pgv.cli.progress import Progress
 from pgv.errors import InputError, Interrupted, UsageError, printable
 from pgv.lock import hold_folder
 from pgv.reports.manifest import STATUS_FAILED, STATUS_INTERRUPTED
+from pgv.signals import terminate_as_interrupt
 
 if TYPE_CHECKING:
     from pgv.batch.plan import BatchPlan
     from pgv.batch.run import BatchResult
     from pgv.run import RunResult
-from pgv.signals import terminate_as_interrupt
 
 __all__ = ["batch"]
 
 #: Options of ``pgv batch`` besides the analysis options (also accepted in a config file's ``[batch]`` table).
 BATCH_OPTIONS = frozenset({"jobs", "pattern", "scheduler", "plot"})
+#: Cache of the on-target fractions in the batch's output folder (hidden: never searched for videos).
+_ON_TARGET_CACHE = ".pgv-on-target.json"
 #: Columns of the summary table on stderr (the CSV has these and ``run_dir``).
 _TABLE = ("video", "status", "frames", "seconds", "error")
 
@@ -84,21 +89,33 @@ class _Display:
 
 
 def _on_target(result: BatchResult, *, quiet: bool) -> dict[int, dict[str, Any]]:
-    """The on-target fraction of each finished video that has a truth file beside it (by its index in the plan)."""
-    from pgv.evaluation.ontarget import dive_on_target
+    """The on-target fraction of each finished video that has a truth file beside it (by its index in the plan).
 
+    Kept in ``DIR/.pgv-on-target.json`` (:func:`pgv.evaluation.ontarget.cached_on_target`), so that a rerun over
+    complete runs reads no table; the caller holds the output folder.
+    """
+    from pgv.evaluation.ontarget import cached_on_target
+
+    cache_path = result.plan.out / _ON_TARGET_CACHE
+    try:
+        cache = json.loads(cache_path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        cache = {}
+    cache = cache if isinstance(cache, dict) else {}
     extra: dict[int, dict[str, Any]] = {}
     for i, (video, r) in enumerate(zip(result.plan.videos, result.results, strict=True)):
         if r.status in (STATUS_FAILED, STATUS_INTERRUPTED):
             continue
         try:
-            fraction = dive_on_target(video.run_dir, video.path)
+            fraction = cached_on_target(cache, video.run_dir, video.path)
         except InputError as exc:  # a truth file that does not fit: the column stays empty, and the batch says why
             if not quiet:
                 typer.echo(f"pgv batch: warning: {video.name}: no on-target fraction ({exc})", err=True)
             continue
         if fraction is not None:
             extra[i] = {"on_target_fraction": fraction}
+    with contextlib.suppress(OSError):  # a cache that cannot be written is computed again next time
+        write_text_atomic(cache_path, json.dumps(cache, sort_keys=True) + "\n")
     return extra
 def _one_line(text: str) -> str:
     """A cell of the table on stderr: printable (names that are not UTF-8 escaped), line breaks shown as ``\\n``."""

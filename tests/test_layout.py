@@ -25,7 +25,7 @@ MAY_IMPORT = {
     "perceptibility": {"lazy"},
     "video": {"perceptibility", "foundation"},
     "reports": {"video", "perceptibility", "foundation"},
-    "synthetic": {"video", "perceptibility", "foundation"},
+    "synthetic": {"video", "perceptibility", "foundation", "lazy"},
     "run": {"reports", "video", "perceptibility", "foundation"},
     "batch": {"run", "reports", "perceptibility", "foundation"},
     "evaluation": {"run", "synthetic", "reports", "video", "perceptibility", "foundation"},

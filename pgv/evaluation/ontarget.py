@@ -2,19 +2,51 @@
 
 The fraction of the run's FOA rows that lie inside (or on) the target outline of their frame in the truth
 (:func:`pgv.evaluation.labels.on_target`, the ``attention.on_target_fraction`` of ``pgv evaluate`` over the whole run).
+
+A batch rerun over complete runs must not read every run's tables and truth again (it only reads manifests):
+:func:`cached_on_target` keeps each fraction with the size and modification time of the run's manifest and of the
+truth file it came from, and computes it again only when one of them changed. Nothing heavy is imported until then.
 """
 
 from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import Any
 
 from pgv.errors import InputError
-from pgv.evaluation.labels import on_target
-from pgv.reports.runfolder import load_run
-from pgv.synthetic.truth import read_truth, truth_path_for
+from pgv.reports.layout import MANIFEST_NAME
+from pgv.synthetic.names import truth_path_for
 
-__all__ = ["dive_on_target"]
+__all__ = ["cached_on_target", "dive_on_target"]
+
+
+def _stamp(path: Path) -> list[int]:
+    stat = path.stat()
+    return [stat.st_size, stat.st_mtime_ns]
+
+
+def cached_on_target(
+    cache: dict[str, Any], run_dir: str | os.PathLike[str], video: str | os.PathLike[str]
+) -> float | None:
+    """:func:`dive_on_target`, taken from ``cache`` (run folder -> entry, updated in place) while still valid.
+
+    An entry holds the fraction and the size and modification time of ``RUN/run.json`` and of the truth file; a
+    rerun that changed neither reads no table.
+    """
+    truth_path = truth_path_for(Path(video))
+    if not truth_path.is_file():
+        return None
+    try:
+        key = {"manifest": _stamp(Path(run_dir) / MANIFEST_NAME), "truth": _stamp(truth_path)}
+    except OSError:
+        return dive_on_target(run_dir, video)
+    entry = cache.get(str(run_dir))
+    if isinstance(entry, dict) and {k: entry.get(k) for k in key} == key and "fraction" in entry:
+        return entry["fraction"]
+    fraction = dive_on_target(run_dir, video)
+    cache[str(run_dir)] = {**key, "fraction": fraction}
+    return fraction
 
 
 def dive_on_target(run_dir: str | os.PathLike[str], video: str | os.PathLike[str]) -> float | None:
@@ -25,6 +57,10 @@ def dive_on_target(run_dir: str | os.PathLike[str], video: str | os.PathLike[str
     InputError
         If the run folder or the truth file cannot be read, or the run has frames past the truth's.
     """
+    from pgv.evaluation.labels import on_target
+    from pgv.reports.runfolder import load_run
+    from pgv.synthetic.truth import read_truth
+
     truth_path = truth_path_for(Path(video))
     if not truth_path.is_file():
         return None

@@ -4,57 +4,35 @@ Read in the order a frame is made: geometry (pose -> homography, plane <-> pixel
 dive) -> noise (fractal fields) -> scene (the procedural reef and its target) -> texture (clipmap levels -> camera
 view) -> water (attenuation, backscatter, caustics) -> snow (marine snow) -> sensor (exposure, noise, tone) ->
 render (the renderer and the dive simulator). Files: the truth file and the dive's video are written by
-:mod:`pgv.synthetic.truth`.
+:mod:`pgv.synthetic.truth`. Names are imported when first used.
 """
 
-from pgv.synthetic.geometry import (
-    CameraPose,
-    backproject_pixels,
-    clip_plane_polygon,
-    depth_at_centre,
-    depth_at_pixels,
-    pixel_footprint,
-    plane_range_map,
-    plane_to_image_homography,
-    project_plane_points,
-    rotation_matrix,
-)
-from pgv.synthetic.render import (
-    DiveRenderer,
-    DiveSimulator,
-    FrameTruth,
-    SimulatedFrame,
-    SimulationParams,
-)
-from pgv.synthetic.scene import ReefScene, SceneParams
-from pgv.synthetic.sensor import SensorParams
-from pgv.synthetic.snow import SnowParams
-from pgv.synthetic.texture import ClipmapTexture
-from pgv.synthetic.trajectory import Trajectory, TrajectoryParams
-from pgv.synthetic.water import WaterParams
+from pgv._lazy import lazy_exports
 
-__all__ = [
-    "CameraPose",
-    "ClipmapTexture",
-    "DiveRenderer",
-    "DiveSimulator",
-    "FrameTruth",
-    "ReefScene",
-    "SceneParams",
-    "SensorParams",
-    "SimulatedFrame",
-    "SimulationParams",
-    "SnowParams",
-    "Trajectory",
-    "TrajectoryParams",
-    "WaterParams",
-    "backproject_pixels",
-    "clip_plane_polygon",
-    "depth_at_centre",
-    "depth_at_pixels",
-    "pixel_footprint",
-    "plane_range_map",
-    "plane_to_image_homography",
-    "project_plane_points",
-    "rotation_matrix",
-]
+_EXPORTS = {
+    "CameraPose": "geometry",
+    "backproject_pixels": "geometry",
+    "clip_plane_polygon": "geometry",
+    "depth_at_centre": "geometry",
+    "depth_at_pixels": "geometry",
+    "pixel_footprint": "geometry",
+    "plane_range_map": "geometry",
+    "plane_to_image_homography": "geometry",
+    "project_plane_points": "geometry",
+    "rotation_matrix": "geometry",
+    "DiveRenderer": "render",
+    "DiveSimulator": "render",
+    "FrameTruth": "render",
+    "SimulatedFrame": "render",
+    "SimulationParams": "render",
+    "ReefScene": "scene",
+    "SceneParams": "scene",
+    "SensorParams": "sensor",
+    "SnowParams": "snow",
+    "ClipmapTexture": "texture",
+    "Trajectory": "trajectory",
+    "TrajectoryParams": "trajectory",
+    "WaterParams": "water",
+}
+__all__ = sorted(_EXPORTS)
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

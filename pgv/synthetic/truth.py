@@ -53,6 +53,7 @@ from pgv.synthetic import (
     backproject_pixels,
     project_plane_points,
 )
+from pgv.synthetic.names import truth_path_for
 from pgv.video.source import VideoWriter
 from pgv.video.verify import verify_video
 
@@ -65,12 +66,6 @@ _CONVENTIONS = (
     "reef; camera frame x right, y down, z forward; camera-to-world rotation R = Ry(yaw) Rx(pitch) Rz(roll); "
     "positive yaw turns the view right, positive pitch up, positive roll clockwise seen from behind the camera."
 )
-
-
-def truth_path_for(video: str | os.PathLike[str]) -> Path:
-    """The truth file beside a video: ``DIVE.mp4`` -> ``DIVE.truth.json``."""
-    path = Path(video)
-    return path.with_name(f"{path.stem}.truth.json")
 
 
 @dataclass(frozen=True)
