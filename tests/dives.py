@@ -20,3 +20,14 @@ def make_dive(folder: Path, *, seed: int, duration_s: float, width: int = 640, h
     video = folder / f"dive_{seed}_{width}x{height}_{duration_s:g}s.mp4"
     record_dive(DiveSimulator(params), video)
     return video, truth_path_for(video)
+
+
+def make_run(folder: Path, *, seed: int, duration_s: float, width: int = 640, height: int = 360,
+             fps: float = 20.0) -> tuple[Path, Path, Path]:
+    """:func:`make_dive`, then its run at default settings in ``folder/run``; returns (run, video, truth) paths."""
+    from pgv.perceptibility.params import AnalysisParams
+    from pgv.run import analyze_video
+
+    video, truth = make_dive(folder, seed=seed, duration_s=duration_s, width=width, height=height, fps=fps)
+    analyze_video(video, folder / "run", AnalysisParams())
+    return folder / "run", video, truth

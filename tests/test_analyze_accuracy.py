@@ -14,7 +14,7 @@ import cv2
 import numpy as np
 import pandas as pd
 import pytest
-from dives import make_dive
+from dives import make_run
 
 from pgv.evaluation.metrics import lagged_drift, points_in_polygon, track_error
 from pgv.perceptibility.params import AnalysisParams
@@ -70,9 +70,7 @@ def test_sample_dive_keeps_foas_on_target_and_on_physical_points(tmp_path):
 
 @pytest.mark.slow
 def test_generated_dive_of_another_seed(tmp_path):
-    video, truth = make_dive(tmp_path, seed=3, duration_s=8.0)
-    run = tmp_path / "seed3"
-    analyze_video(video, run, AnalysisParams())
+    run, _, truth = make_run(tmp_path, seed=3, duration_s=8.0)
     _check(run, truth)
 
 

@@ -174,15 +174,9 @@ def test_bad_options_are_usage_errors(dive):
 @pytest.fixture(scope="module")
 def analyzed_dive(tmp_path_factory):
     """A small generated dive and its run at default settings."""
-    from dives import make_dive
+    from dives import make_run
 
-    from pgv.perceptibility.params import AnalysisParams
-    from pgv.run import analyze_video
-
-    root = tmp_path_factory.mktemp("lookahead")
-    video, truth = make_dive(root, seed=3, duration_s=3.0, width=320, height=180, fps=20.0)
-    analyze_video(video, root / "run", AnalysisParams())
-    return root / "run", video, truth
+    return make_run(tmp_path_factory.mktemp("lookahead"), seed=3, duration_s=3.0, width=320, height=180, fps=20.0)
 
 
 def test_without_a_truth_the_labels_come_from_the_video(analyzed_dive, tmp_path):

@@ -7,18 +7,13 @@ import os
 import pytest
 
 import pgv.evaluation.ontarget as ontarget
-from pgv.perceptibility.params import AnalysisParams
-from pgv.run import analyze_video
 
 
 @pytest.fixture(scope="module")
 def analyzed(tmp_path_factory):
-    from dives import make_dive
+    from dives import make_run
 
-    root = tmp_path_factory.mktemp("ontarget")
-    video, truth = make_dive(root, seed=5, duration_s=2.0, width=320, height=180, fps=10.0)
-    analyze_video(video, root / "run", AnalysisParams())
-    return root / "run", video, truth
+    return make_run(tmp_path_factory.mktemp("ontarget"), seed=5, duration_s=2.0, width=320, height=180, fps=10.0)
 
 
 def test_the_fraction_is_kept_until_the_run_or_the_truth_changes(analyzed, monkeypatch):
