@@ -43,6 +43,7 @@ from pgv.perceptibility.classify import Classification, classify_vertices
 from pgv.perceptibility.hull import hull_centre
 from pgv.perceptibility.mask import MaskSchedule
 from pgv.perceptibility.params import AnalysisParams
+from pgv.perceptibility.planes import YuvFrame, luma_to_gray
 from pgv.perceptibility.policy import RemovalPolicy, rule_margins
 from pgv.perceptibility.servo import PitchServo, YawServo, servo_error
 from pgv.perceptibility.superpixels import Candidates, MaskImage, candidates_from, mask_attention, mask_image
@@ -198,7 +199,7 @@ class Analyzer:
             return None
         return np.full(n, float(self.params.depth_m))
 
-    def prepare(self, frame_bgr: NDArray[np.uint8], position: int) -> PreparedFrame:
+    def prepare(self, frame_bgr: NDArray[np.uint8] | YuvFrame, position: int) -> PreparedFrame:
         """The full-resolution work on one frame (module docstring, step 1).
 
         It reads only the frame, the schedule and the parameters, never the analysis state, so one other thread
@@ -208,14 +209,16 @@ class Analyzer:
 
         Parameters
         ----------
-        frame_bgr : (H, W, 3) ndarray, uint8, BGR
+        frame_bgr : (H, W, 3) ndarray, uint8, BGR, or YuvFrame
+            The frame, as a BGR image or as the decoder's YUV 4:2:0 planes (:mod:`pgv.perceptibility.planes`: then
+            no full-resolution colour conversion is made; the small images differ by about one grey level).
         position : int
             0-based position of the frame among the analyzed frames (indexes the mask schedule).
 
         Raises
         ------
         ValueError
-            If the frame is not a non-empty (H, W, 3) uint8 image.
+            If the frame is not a non-empty (H, W, 3) uint8 image or a valid :class:`YuvFrame`.
         """
         t0 = time.perf_counter()
         centre = self._mask_centre if self.params.mask.centre == "hull" else None
@@ -223,7 +226,12 @@ class Analyzer:
         mask = mask_image(
             frame_bgr, box, attention_params=self.params.attention, superpixel_params=self.params.superpixels
         )
-        prepared = PreparedFrame(position, mask, self.tracker.lk_image(cv2.cvtColor(frame_bgr, cv2.COLOR_BGR2GRAY)))
+        if isinstance(frame_bgr, YuvFrame):  # grey levels from the luma plane, mapped after the halving
+            luma = self.tracker.lk_image(frame_bgr.y)
+            lk_image = LkImage(luma_to_gray(luma.image, full_range=frame_bgr.full_range), luma.scale)
+        else:
+            lk_image = self.tracker.lk_image(cv2.cvtColor(frame_bgr, cv2.COLOR_BGR2GRAY))
+        prepared = PreparedFrame(position, mask, lk_image)
         self.timings["prepare"] += time.perf_counter() - t0
         return prepared
 

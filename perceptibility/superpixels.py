@@ -36,6 +36,7 @@ from numpy.typing import NDArray
 from pgv.perceptibility.attention import _scratch, downsample, lab_for_attention, processing_size, saliency_from_lab
 from pgv.perceptibility.colour import check_bgr_image
 from pgv.perceptibility.params import AttentionParams, SuperpixelParams
+from pgv.perceptibility.planes import YuvFrame, yuv_to_bgr
 
 __all__ = [
     "Candidates",
@@ -139,7 +140,7 @@ class MaskAttention:
 
 
 def mask_image(
-    image_bgr: NDArray[np.uint8],
+    image: NDArray[np.uint8] | YuvFrame,
     roi: Roi | None = None,
     *,
     attention_params: AttentionParams | None = None,
@@ -148,17 +149,30 @@ def mask_image(
     """The mask sub-image of one frame, downsampled once to the processing size (first step of :func:`find_candidates`).
 
     The processing size is a multiple of the superpixel grid step, and its one image feeds colour, saliency and the
-    superpixels. Parameters and errors as :func:`find_candidates`.
+    superpixels. ``image`` is the frame as a BGR image or as the decoder's YUV 4:2:0 planes
+    (:class:`pgv.perceptibility.planes.YuvFrame`): then each plane's crop is area-downsampled to the processing size
+    and only that small image is converted to BGR (the chroma crop covers the same region at half resolution).
+    Parameters and errors as :func:`find_candidates`.
     """
     attention_params = AttentionParams() if attention_params is None else attention_params
     superpixel_params = SuperpixelParams() if superpixel_params is None else superpixel_params
-    check_bgr_image(image_bgr)
-    x0, y0, x1, y1 = _check_roi(roi, image_bgr.shape[1], image_bgr.shape[0])
+    if isinstance(image, YuvFrame):
+        height, width = image.shape
+    else:
+        check_bgr_image(image)
+        height, width = image.shape[:2]
+    x0, y0, x1, y1 = _check_roi(roi, width, height)
     roi_w, roi_h = x1 - x0, y1 - y0
     nominal_w, nominal_h = processing_size(roi_w, roi_h, long_side=attention_params.long_side)
     step = max(1, round(math.sqrt(nominal_w * nominal_h / superpixel_params.n_segments)))
     size = processing_size(roi_w, roi_h, long_side=attention_params.long_side, multiple=step)
-    return MaskImage(downsample(image_bgr[y0:y1, x0:x1], size), (x0, y0, x1, y1), step)
+    if not isinstance(image, YuvFrame):
+        return MaskImage(downsample(image[y0:y1, x0:x1], size), (x0, y0, x1, y1), step)
+    cx0, cy0, cx1, cy1 = x0 // 2, y0 // 2, (x1 + 1) // 2, (y1 + 1) // 2
+    planes = [downsample(image.y[y0:y1, x0:x1], size)]
+    planes += [downsample(c[cy0:cy1, cx0:cx1], size) for c in (image.u, image.v)]
+    bgr = yuv_to_bgr(*planes, full_range=image.full_range)
+    return MaskImage(bgr, (x0, y0, x1, y1), step)
 
 
 def mask_attention(mask: MaskImage, *, attention_params: AttentionParams | None = None) -> MaskAttention:

@@ -32,6 +32,7 @@ from pgv.perceptibility.camera import Camera
 from pgv.perceptibility.mask import MaskSchedule
 from pgv.perceptibility.params import AnalysisParams
 from pgv.perceptibility.pipeline import Analyzer, PreparedFrame
+from pgv.perceptibility.planes import YuvFrame
 from pgv.reports.layout import OVERLAY_NAME
 from pgv.reports.manifest import (
     MANIFEST_NAME,
@@ -394,7 +395,8 @@ def _analyze(
                     t0 = time.perf_counter()
                     written = tables[result.segment].write_frame(result)
                     if ovl is not None:
-                        ovl.write(frame, **result_annotation(result, (camera.cx, camera.cy), unit=unit))
+                        image = frame.to_bgr() if isinstance(frame, YuvFrame) else frame
+                        ovl.write(image, **result_annotation(result, (camera.cx, camera.cy), unit=unit))
                     write_s += time.perf_counter() - t0
                     record.add(result.segment, time_s, result.classified, len(written[FOAS.file_name]),
                                len(written[REMOVED.file_name]))
@@ -486,7 +488,9 @@ def _frames_ahead(source: VideoSource, analyzer: Analyzer, *, prefetch: str) -> 
     # A fork while other threads run (a threaded Dask worker, an embedding application) could copy a lock one of
     # them holds into the child, so "auto" forks only a single-threaded process.
     alone = threading.active_count() == 1
-    in_turn = ((f.index, f.time_s, f.image, analyzer.prepare(f.image, position)) for position, f in enumerate(source))
+    # The frames as the decoder's YUV planes (VideoSource.yuv_frames): no full-resolution colour conversion.
+    in_turn = ((f.index, f.time_s, f.image, analyzer.prepare(f.image, position))
+               for position, f in enumerate(source.yuv_frames()))
     if prefetch == "none":  # decode and prepare in the loop itself, on one core: FFmpeg too (its default is one
         source.decoder_threads = 1  # thread per CPU, which a batch's workers, one per core, would fight over)
         return in_turn
@@ -497,7 +501,7 @@ def _frames_ahead(source: VideoSource, analyzer: Analyzer, *, prefetch: str) -> 
     def produce() -> Iterator[_Ahead]:
         nonlocal attended
         source.decoder_threads = decoder_threads()
-        for position, f in enumerate(source):
+        for position, f in enumerate(source.yuv_frames()):
             prepared = analyzer.prepare(f.image, position)
             if frames.lead() >= ATTEND_AHEAD_LEAD:  # the analysis is the slower side: take its attention on
                 prepared = analyzer.attend(prepared)

@@ -31,6 +31,7 @@ from numpy.typing import NDArray
 
 from pgv.atomic import atomic_path
 from pgv.errors import InputError, printable
+from pgv.perceptibility.planes import YuvFrame
 
 __all__ = ["FOURCC", "VideoFrame", "VideoSource", "VideoWriter", "opencv_name"]
 
@@ -308,6 +309,101 @@ class VideoSource:
                 yield VideoFrame(index, time_s, image)
         finally:
             cap.release()
+
+
+    def yuv_frames(self) -> Iterator[VideoFrame]:
+        """Decode the stream with PyAV and yield the selected frames with their YUV 4:2:0 planes as ``image``
+        (:class:`pgv.perceptibility.planes.YuvFrame`), converted to nothing (design §12).
+
+        The same frames, indices, timestamps, counters and warnings as :meth:`__iter__`, which converts every
+        selected frame to a full-resolution BGR image first; this decodes at about twice its rate on HD video. A
+        packet that fails to decode, followed by a decoded frame, is a skipped frame (counted in
+        :attr:`decode_failures`, its index kept); frames in another pixel format (4:2:2, 4:4:4, 10-bit, grey) are
+        converted to 8-bit 4:2:0 by FFmpeg's scaler. If PyAV cannot open a file OpenCV could (the constructor
+        checked it), the frames come from :meth:`__iter__`, as BGR images.
+        """
+        import av
+
+        try:
+            stack = ExitStack()
+            name = stack.enter_context(opencv_name(self.path))
+            container = stack.enter_context(av.open(name, metadata_errors="ignore"))
+            stream = container.streams.video[0]
+        except (av.error.FFmpegError, IndexError, OSError):
+            stack.close()
+            yield from self
+            return
+        with stack:
+            yield from self._pyav_frames(container, stream, av)
+
+    def _pyav_frames(self, container: Any, stream: Any, av: Any) -> Iterator[VideoFrame]:
+        """:meth:`yuv_frames` on an open PyAV container (same bookkeeping as :meth:`__iter__`)."""
+        self.decode_failures = self.frames_decoded = self._timestamp_fallbacks = 0
+        self.decode_s = 0.0
+        self._reached_end = False
+        stream.thread_type = "AUTO"
+        stream.codec_context.thread_count = 0 if self.decoder_threads is None else int(self.decoder_threads)
+        start_pts = stream.start_time or 0
+        time_base = float(stream.time_base) if stream.time_base else 0.0
+        failures, skipped, last_s, last_index = 0, 0, -math.inf, -1
+        packets = container.demux(stream)
+        while True:
+            t0 = time.perf_counter()
+            try:
+                packet = next(packets)
+                decoded = packet.decode()
+            except StopIteration:
+                self.decode_s += time.perf_counter() - t0
+                self._reached_end = True
+                return
+            except av.error.FFmpegError:  # a damaged packet (or a damaged container past this point)
+                self.decode_s += time.perf_counter() - t0
+                failures += 1
+                if failures >= MAX_CONSECUTIVE_FAILURES and not (self.frame_count and
+                                                                 self.frames_decoded + skipped < self.frame_count):
+                    self._reached_end = True
+                    return
+                continue
+            self.decode_s += time.perf_counter() - t0
+            for frame in decoded:
+                if self.end is not None and self.frames_decoded + skipped >= self.end:
+                    return
+                self.decode_failures += failures
+                skipped += failures
+                failures = 0
+                index = self.frames_decoded + skipped
+                self.frames_decoded += 1
+                if index < self.start or (index - self.start) % self.stride:
+                    continue
+                t0 = time.perf_counter()
+                planes = _yuv_planes(frame)
+                self.decode_s += time.perf_counter() - t0
+                time_s = (frame.pts - start_pts) * time_base if frame.pts is not None and time_base else math.nan
+                if not (math.isfinite(time_s) and time_s > last_s and (time_s > 0 or index == 0)):
+                    rate = self.fps or 1.0  # as in __iter__: step on from the previous frame at the frame rate
+                    time_s = index / rate if last_index < 0 else last_s + (index - last_index) / rate
+                    self._timestamp_fallbacks += 1
+                last_s, last_index = time_s, index
+                yield VideoFrame(index, time_s, planes)
+
+
+#: Pixel formats whose planes are taken as they are: 8-bit 4:2:0, limited range and full (JPEG) range.
+_YUV420 = {"yuv420p": False, "yuvj420p": True}
+
+
+def _yuv_planes(frame: Any) -> YuvFrame:
+    """The 8-bit 4:2:0 planes of a PyAV video frame, as views into its buffers (other formats converted first)."""
+    full = _YUV420.get(frame.format.name)
+    if full is None:
+        full = False
+        frame = frame.reformat(format="yuv420p")
+    elif not full and getattr(frame, "color_range", 0) == 2:  # yuv420p flagged as full range (AVCOL_RANGE_JPEG)
+        full = True
+    planes = []
+    for plane in frame.planes:
+        rows = np.frombuffer(plane, np.uint8).reshape(plane.height, plane.line_size)
+        planes.append(rows[:, : plane.width])
+    return YuvFrame(planes[0], planes[1], planes[2], full_range=full)
 
 
 class VideoWriter:
