@@ -98,12 +98,16 @@ class Schema:
         values = [c.value(result) for c in self.columns]  # type: ignore[misc]
         if self.rows == "frame":
             return [[format_value(v, c.fmt) for v, c in zip(values, self.columns, strict=True)]]
-        chosen = range(result.n_foas) if self.rows == "foas" else result.removed.nonzero()[0]
-        per_foa = [hasattr(v, "__len__") and not isinstance(v, str) for v in values]
-        return [
-            [format_value(v[i] if each else v, c.fmt) for v, each, c in zip(values, per_foa, self.columns, strict=True)]
-            for i in chosen
+        chosen = slice(None) if self.rows == "foas" else result.removed.nonzero()[0]
+        n = result.n_foas if self.rows == "foas" else len(chosen)
+        if n == 0:
+            return []
+        cells = [
+            format_cells(v[chosen], c.fmt) if hasattr(v, "__len__") and not isinstance(v, str)
+            else [format_value(v, c.fmt)] * n
+            for v, c in zip(values, self.columns, strict=True)
         ]
+        return [list(row) for row in zip(*cells, strict=True)]
 
 
 def _field(name: str) -> Callable[[FrameResult], Any]:
@@ -256,6 +260,28 @@ def format_value(value: object, fmt: str) -> str:
         return ""
     text = format(x, fmt)
     return "0" + text[2:] if text.startswith("-0") and float(text) == 0.0 else text
+
+
+def format_cells(values: Any, fmt: str) -> list[str]:
+    """:func:`format_value` of each element of a 1-D array (the same strings), one column of a per-FOA table.
+
+    A column at a time: the per-cell function call and conversions cost more than the formatting itself.
+    """
+    items = values.tolist() if hasattr(values, "tolist") else list(values)
+    if fmt in ("s", "b", "d"):
+        return [format_value(v, fmt) for v in items]
+    out = []
+    for v in items:
+        if v is None:
+            out.append("")
+            continue
+        x = float(v)
+        if x != x or x in (math.inf, -math.inf):
+            out.append("")
+            continue
+        text = format(x, fmt)
+        out.append("0" + text[2:] if text.startswith("-0") and float(text) == 0.0 else text)
+    return out
 
 
 class SegmentTables:

@@ -3,7 +3,9 @@
 :class:`VideoSource` is how pgv reads any video: it opens and checks the file once (so a missing, unreadable or
 empty file fails early, as an :class:`pgv.errors.InputError` with one clear sentence), reports the container's
 metadata, and yields decoded frames with their timestamps, optionally over a frame range and with a stride.
-The core never touches ``cv2.VideoCapture``. FFmpeg's and OpenCV's own log lines about damaged files are
+The core never touches ``cv2.VideoCapture``. :meth:`VideoSource.yuv_frames` yields the same frames
+decoded by PyAV as the codec's YUV 4:2:0 planes, without OpenCV's conversion of every frame to a full-resolution
+BGR image: the analysis reads them that way (design §12). FFmpeg's and OpenCV's own log lines about damaged files are
 silenced (unless ``OPENCV_FFMPEG_LOGLEVEL`` or ``OPENCV_LOG_LEVEL`` is set): pgv reports those problems itself,
 as one error line or as counts and warnings in the run manifest.
 
