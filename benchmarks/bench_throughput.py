@@ -7,6 +7,8 @@ each measurement seconds from the others of its video, so that load from other p
 
 * **decode**: ``cv2.VideoCapture`` ``grab``/``retrieve`` of every frame in this process (OpenCV's FFmpeg backend,
   its default threads), nothing else: the baseline of the issue's table;
+* **pgv's decoding** (information, not a baseline): PyAV decoding to the codec's YUV planes as the analysis reads
+  them (``VideoSource.yuv_frames``), without the conversion of every frame to BGR that decode-only includes;
 * **decode process**: the same in a fresh ``python`` process, from its start to its exit (interpreter, ``import
   cv2``, decode): the baseline of a whole command that does nothing but decode;
 * **pgv command**: ``python -m pgv analyze VIDEO --out RUN --force --quiet`` from process start to exit, as a user
@@ -95,6 +97,18 @@ def measure_decode(video: Path) -> tuple[int, float]:
         capture.retrieve()
         frames += 1
     capture.release()
+    return frames, time.perf_counter() - start
+
+
+def measure_decode_planes(video: Path) -> tuple[int, float]:
+    """Frames and seconds of decoding every frame as pgv's analysis does: PyAV, the codec's YUV planes, no
+    conversion (``VideoSource.yuv_frames``, FFmpeg's default threads), in this process. Not a baseline: it shows
+    how much of the decode-only time is OpenCV's conversion of every frame to BGR, which pgv does not make."""
+    from pgv.video.source import VideoSource
+
+    source = VideoSource(video)
+    start = time.perf_counter()
+    frames = sum(1 for _ in source.yuv_frames())
     return frames, time.perf_counter() - start
 
 
@@ -219,10 +233,12 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             for video in videos:
                 path, name = video["path"], video["name"]
                 n_decode, s_decode = measure_decode(path)
+                n_planes, s_planes = measure_decode_planes(path)
                 n_process, s_process = measure_decode_process(path)
                 n_pgv, s_pgv, manifest = measure_command(path, Path(tmp) / f"{path.stem}_{k}")
                 row = {
                     "decode_fps": n_decode / s_decode,
+                    "planes_fps": n_planes / s_planes,
                     "decode_process_fps": n_process / s_process,
                     "command_fps": n_pgv / s_pgv,
                     "internal_fps": n_pgv / manifest["timings"]["total_s"],
@@ -320,6 +336,8 @@ def report(results: dict[str, Any], before: dict[str, Any] | None) -> str:
             f"{v['internal_fps']:9.1f} {v['command_vs_decode']:11.2f}   (frames/s)",
             f"  command / decode:         {_verdict(v['command_vs_decode'], v['target'])}",
             f"  command / decode process: {v['command_vs_decode_process']:.2f}",
+            f"  pgv's own decoding (PyAV, YUV planes, no BGR): {v['planes_fps']:.1f} frames/s, "
+            f"{v['planes_fps'] / v['decode_fps']:.2f}x decode-only",
             f"  internal / decode:        {v['internal_vs_decode']:.2f}",
         ]
         if "internal_vs_klt" in v:
