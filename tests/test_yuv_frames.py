@@ -107,3 +107,11 @@ def test_a_file_pyav_cannot_open_comes_from_opencv(videos, monkeypatch):
     monkeypatch.setattr(av, "open", refuse)
     frames = list(source.yuv_frames())
     assert len(frames) == FRAMES and all(isinstance(f.image, np.ndarray) for f in frames)
+
+
+def test_frames_of_another_size_than_opencvs_come_from_opencv(videos):
+    """OpenCV turns frames by the container's rotation; PyAV does not: then the frames are OpenCV's, as BGR."""
+    source = VideoSource(videos["clip"])
+    source.width, source.height = source.height, source.width  # as OpenCV reports a clip stored turned by 90°
+    frames = list(source.yuv_frames())
+    assert len(frames) == FRAMES and all(isinstance(f.image, np.ndarray) for f in frames)

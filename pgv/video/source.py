@@ -322,7 +322,9 @@ class VideoSource:
         packet that fails to decode, followed by a decoded frame, is a skipped frame (counted in
         :attr:`decode_failures`, its index kept); frames in another pixel format (4:2:2, 4:4:4, 10-bit, grey) are
         converted to 8-bit 4:2:0 by FFmpeg's scaler. If PyAV cannot open a file OpenCV could (the constructor
-        checked it), the frames come from :meth:`__iter__`, as BGR images.
+        checked it), or decodes frames of another size than OpenCV (which turns frames by the container's rotation
+        metadata, a phone held upright; PyAV leaves them as stored), the frames come from :meth:`__iter__`, as BGR
+        images.
         """
         import av
 
@@ -336,7 +338,16 @@ class VideoSource:
             yield from self
             return
         with stack:
-            yield from self._pyav_frames(container, stream, av)
+            frames = self._pyav_frames(container, stream, av)
+            first = next(frames, None)
+            if first is not None and first.image.shape != (self.height, self.width):
+                frames.close()  # not the frames OpenCV reported: decode them as OpenCV does
+                stack.close()
+                yield from self
+                return
+            if first is not None:
+                yield first
+            yield from frames
 
     def _pyav_frames(self, container: Any, stream: Any, av: Any) -> Iterator[VideoFrame]:
         """:meth:`yuv_frames` on an open PyAV container (same bookkeeping as :meth:`__iter__`)."""
