@@ -267,31 +267,21 @@ class VideoSource:
 
     def __iter__(self) -> Iterator[VideoFrame]:
         """Decode the stream and yield the selected frames as :class:`VideoFrame` ``(index, time_s, image)``."""
-        self.decode_failures = self.frames_decoded = self._timestamp_fallbacks = 0
-        self.decode_s = 0.0
-        self._reached_end = False
+        count = _Numbering(self)
         cap = _open_capture(self.path, self.decoder_threads)
         try:
-            # ``index`` counts the frames of the stream: those decoded and those whose read failed before a later
-            # frame decoded (skipped), so a skipped frame keeps its place and the frames after it their numbers.
-            failures, skipped, last_s, last_index = 0, 0, -math.inf, -1
-            while self.end is None or self.frames_decoded + skipped < self.end:
+            while self.end is None or count.read < self.end:
                 t0 = time.perf_counter()
                 grabbed = cap.grab()
                 self.decode_s += time.perf_counter() - t0
                 if not grabbed:
-                    read = self.frames_decoded + skipped + failures
-                    if read < self.frame_count and failures < MAX_CONSECUTIVE_FAILURES:
-                        failures += 1
+                    if count.read + count.failures < self.frame_count and count.failures < MAX_CONSECUTIVE_FAILURES:
+                        count.failures += 1
                         continue
                     self._reached_end = True
                     return
-                self.decode_failures += failures
-                skipped += failures
-                failures = 0
-                index = self.frames_decoded + skipped
-                self.frames_decoded += 1
-                if index < self.start or (index - self.start) % self.stride:
+                index = count.decoded()
+                if index is None:
                     continue
                 t0 = time.perf_counter()
                 ok, image = cap.retrieve()
@@ -300,18 +290,9 @@ class VideoSource:
                 if not ok or image is None:
                     self.decode_failures += 1
                     continue
-                time_s = ms / 1000.0
-                if not (math.isfinite(ms) and time_s > last_s and (ms > 0 or index == 0)):
-                    # no timestamp, or one not after the previous frame's (duplicated or reordered container
-                    # timestamps): step on from the previous frame at the frame rate, so time never goes back
-                    rate = self.fps or 1.0
-                    time_s = index / rate if last_index < 0 else last_s + (index - last_index) / rate
-                    self._timestamp_fallbacks += 1
-                last_s, last_index = time_s, index
-                yield VideoFrame(index, time_s, image)
+                yield VideoFrame(index, count.time_of(index, ms / 1000.0), image)
         finally:
             cap.release()
-
 
     def yuv_frames(self) -> Iterator[VideoFrame]:
         """Decode the stream with PyAV and yield the selected frames with their YUV 4:2:0 planes as ``image``
@@ -350,54 +331,81 @@ class VideoSource:
             yield from frames
 
     def _pyav_frames(self, container: Any, stream: Any, av: Any) -> Iterator[VideoFrame]:
-        """:meth:`yuv_frames` on an open PyAV container (same bookkeeping as :meth:`__iter__`)."""
-        self.decode_failures = self.frames_decoded = self._timestamp_fallbacks = 0
-        self.decode_s = 0.0
-        self._reached_end = False
+        """:meth:`yuv_frames` on an open PyAV container (the same bookkeeping as :meth:`__iter__`)."""
+        count = _Numbering(self)
         stream.thread_type = "AUTO"
         stream.codec_context.thread_count = 0 if self.decoder_threads is None else int(self.decoder_threads)
         start_pts = stream.start_time or 0
         time_base = float(stream.time_base) if stream.time_base else 0.0
-        failures, skipped, last_s, last_index = 0, 0, -math.inf, -1
         packets = container.demux(stream)
         while True:
             t0 = time.perf_counter()
             try:
-                packet = next(packets)
-                decoded = packet.decode()
+                decoded = next(packets).decode()
             except StopIteration:
                 self.decode_s += time.perf_counter() - t0
                 self._reached_end = True
                 return
-            except av.error.FFmpegError:  # a damaged packet (or a damaged container past this point)
+            except av.error.FFmpegError:  # a damaged packet: a skipped frame if a decoded one follows
                 self.decode_s += time.perf_counter() - t0
-                failures += 1
-                if failures >= MAX_CONSECUTIVE_FAILURES and not (self.frame_count and
-                                                                 self.frames_decoded + skipped < self.frame_count):
-                    self._reached_end = True
-                    return
+                count.failures += 1
                 continue
             self.decode_s += time.perf_counter() - t0
             for frame in decoded:
-                if self.end is not None and self.frames_decoded + skipped >= self.end:
+                if self.end is not None and count.read >= self.end:
                     return
-                self.decode_failures += failures
-                skipped += failures
-                failures = 0
-                index = self.frames_decoded + skipped
-                self.frames_decoded += 1
-                if index < self.start or (index - self.start) % self.stride:
+                index = count.decoded()
+                if index is None:
                     continue
                 t0 = time.perf_counter()
                 planes = _yuv_planes(frame)
                 self.decode_s += time.perf_counter() - t0
                 time_s = (frame.pts - start_pts) * time_base if frame.pts is not None and time_base else math.nan
-                if not (math.isfinite(time_s) and time_s > last_s and (time_s > 0 or index == 0)):
-                    rate = self.fps or 1.0  # as in __iter__: step on from the previous frame at the frame rate
-                    time_s = index / rate if last_index < 0 else last_s + (index - last_index) / rate
-                    self._timestamp_fallbacks += 1
-                last_s, last_index = time_s, index
-                yield VideoFrame(index, time_s, planes)
+                yield VideoFrame(index, count.time_of(index, time_s), planes)
+
+
+class _Numbering:
+    """Frame numbers and times of one iteration of a :class:`VideoSource` (both decoders), and its counters.
+
+    ``index`` counts the frames of the stream: those decoded and those whose read failed before a later frame
+    decoded (skipped), so a skipped frame keeps its place and the frames after it their numbers. Resets the
+    source's counters.
+    """
+
+    def __init__(self, source: VideoSource) -> None:
+        self.source = source
+        source.decode_failures = source.frames_decoded = source._timestamp_fallbacks = 0
+        source.decode_s = 0.0
+        source._reached_end = False
+        self.failures = 0  # failed reads since the last decoded frame
+        self.skipped = 0
+        self.last_s, self.last_index = -math.inf, -1
+
+    @property
+    def read(self) -> int:
+        """Frames of the stream so far: decoded and skipped."""
+        return self.source.frames_decoded + self.skipped
+
+    def decoded(self) -> int | None:
+        """A frame has decoded: its index, or None if ``start`` and ``stride`` leave it out."""
+        source = self.source
+        source.decode_failures += self.failures
+        self.skipped += self.failures
+        self.failures = 0
+        index = self.read
+        source.frames_decoded += 1
+        return None if index < source.start or (index - source.start) % source.stride else index
+
+    def time_of(self, index: int, time_s: float) -> float:
+        """The time of frame ``index`` from its timestamp ``time_s`` (seconds, NaN if none; class docstring)."""
+        if not (math.isfinite(time_s) and time_s > self.last_s and (time_s > 0 or index == 0)):
+            # no timestamp, or one not after the previous frame's (duplicated or reordered container
+            # timestamps): step on from the previous frame at the frame rate, so time never goes back
+            rate = self.source.fps or 1.0
+            time_s = index / rate if self.last_index < 0 else self.last_s + (index - self.last_index) / rate
+            self.source._timestamp_fallbacks += 1
+        self.last_s, self.last_index = time_s, index
+        return time_s
 
 
 #: Pixel formats whose planes are taken as they are: 8-bit 4:2:0, limited range and full (JPEG) range.
