@@ -78,7 +78,7 @@ class _Display:
         self.running[index] = (done, total)
         self._draw(self.progress.done)
 
-    def on_result(self, index: int, result: RunResult) -> None:
+    def on_result(self, index: int, result: RunResult, figures: Any = None) -> None:
         self.running.pop(index, None)
         self._draw(self.progress.done + 1)
 
@@ -94,7 +94,7 @@ def _on_target(result: BatchResult, *, quiet: bool) -> dict[int, dict[str, Any]]
     Kept in ``DIR/.pgv-on-target.json`` (:func:`pgv.evaluation.ontarget.cached_on_target`), so that a rerun over
     complete runs reads no table; the caller holds the output folder.
     """
-    from pgv.evaluation.ontarget import cached_on_target
+    from pgv.evaluation.ontarget import cached_on_target, remember_on_target
 
     cache_path = result.plan.out / _ON_TARGET_CACHE
     try:
@@ -106,12 +106,22 @@ def _on_target(result: BatchResult, *, quiet: bool) -> dict[int, dict[str, Any]]
     for i, (video, r) in enumerate(zip(result.plan.videos, result.results, strict=True)):
         if r.status in (STATUS_FAILED, STATUS_INTERRUPTED):
             continue
-        try:
-            fraction = cached_on_target(cache, video.run_dir, video.path)
-        except InputError as exc:  # a truth file that does not fit: the column stays empty, and the batch says why
+        computed = result.figures.get(i, {})
+        if "on_target_error" in computed:  # the worker found a truth file that does not fit the run
             if not quiet:
-                typer.echo(f"pgv batch: warning: {video.name}: no on-target fraction ({exc})", err=True)
+                typer.echo(f"pgv batch: warning: {video.name}: no on-target fraction ({computed['on_target_error']})",
+                           err=True)
             continue
+        if "on_target_fraction" in computed:  # computed by the worker, right after the run: only remembered here
+            fraction = computed["on_target_fraction"]
+            remember_on_target(cache, video.run_dir, video.path, fraction)
+        else:  # a run this batch skipped as complete: from the cache, or computed once
+            try:
+                fraction = cached_on_target(cache, video.run_dir, video.path)
+            except InputError as exc:  # a truth file that does not fit: the column stays empty, and the batch says why
+                if not quiet:
+                    typer.echo(f"pgv batch: warning: {video.name}: no on-target fraction ({exc})", err=True)
+                continue
         if fraction is not None:
             extra[i] = {"on_target_fraction": fraction}
     with contextlib.suppress(OSError):  # a cache that cannot be written is computed again next time

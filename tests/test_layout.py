@@ -27,7 +27,7 @@ MAY_IMPORT = {
     "reports": {"video", "perceptibility", "foundation"},
     "synthetic": {"video", "perceptibility", "foundation", "lazy"},
     "run": {"reports", "video", "perceptibility", "foundation"},
-    "batch": {"run", "reports", "perceptibility", "foundation"},
+    "batch": {"evaluation", "synthetic", "run", "reports", "perceptibility", "foundation"},
     "evaluation": {"run", "synthetic", "reports", "video", "perceptibility", "foundation"},
     "api": {"run", "reports", "perceptibility", "foundation", "lazy"},
     "cli": {"api", "evaluation", "batch", "run", "synthetic", "reports", "video", "perceptibility", "foundation"},

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+from typing import Any
 
 from pgv.batch import DASK_RETRIES, SCHEDULER_LOCAL
 from pgv.batch.job import describe, failed, run_video
@@ -43,11 +44,14 @@ def run_dask(plan: BatchPlan, scheduler: str, jobs: int, finish: OnResult) -> bo
             }
             for future in as_completed(futures, loop=client.loop):
                 index = futures[future]
+                figures: dict[str, Any] = {}
                 try:
-                    result = RunResult(**future.result())
+                    payload = future.result()
+                    figures = payload.pop("figures", {})
+                    result = RunResult(**payload)
                 except Exception as exc:  # the cluster's failure (a worker that died for good, ...)
                     result = failed(*plan.job(index)[:2], f"dask: {describe(exc)}")
-                finish(index, result)
+                finish(index, result, figures)
     except KeyboardInterrupt:
         return True
     return False

@@ -13,7 +13,7 @@ from pgv.perceptibility.params import AnalysisParams
 from pgv.reports.manifest import STATUS_FAILED
 from pgv.result import RunResult
 
-__all__ = ["describe", "failed", "run_video"]
+__all__ = ["describe", "failed", "on_target_figures", "run_video"]
 
 
 def failed(video: str, run_dir: str, error: str, seconds: float = 0.0) -> RunResult:
@@ -58,7 +58,11 @@ def run_video(
     Returns
     -------
     dict
-        :meth:`RunResult.to_dict` of the outcome, status ``complete`` or ``failed`` (with ``error``).
+        :meth:`RunResult.to_dict` of the outcome, status ``complete`` or ``failed`` (with ``error``), and under
+        ``"figures"`` what the job computed beside the run: for a complete run of a video with a truth file beside
+        it (a synthetic dive), its on-target fraction (:func:`on_target_figures`). The figure is computed here, in
+        the worker, so that the batch's parent, which waits for all the workers, does not compute it for every
+        video after them.
 
     Raises
     ------
@@ -78,7 +82,8 @@ def run_video(
     except Interrupted:
         raise
     except Exception as exc:  # anything: one video never stops the batch
-        return failed(video, run_dir, describe(exc), time.perf_counter() - start).to_dict()
+        return {**failed(video, run_dir, describe(exc), time.perf_counter() - start).to_dict(), "figures": {}}
+    figures = on_target_figures(video, run_dir)
     if plot:
         try:
             from pgv.reports.figures import plot_run  # pandas and matplotlib, only for --plot
@@ -86,4 +91,21 @@ def run_video(
             plot_run(run_dir)
         except Exception as exc:
             result = replace(result, status=STATUS_FAILED, error=f"figures: {describe(exc)}")
-    return result.to_dict()
+    return {**result.to_dict(), "figures": figures}
+
+
+def on_target_figures(video: str, run_dir: str) -> dict[str, Any]:
+    """``{"on_target_fraction": f}`` of a complete run whose video has a truth file beside it; ``{}`` without one;
+    ``{"on_target_error": sentence}`` when the truth file does not fit the run (the batch warns and leaves the
+    column empty)."""
+    from pgv.evaluation.ontarget import dive_on_target  # the truth reader and pandas: only for a dive with a truth
+    from pgv.synthetic.names import truth_path_for
+
+    if not truth_path_for(Path(video)).is_file():
+        return {}
+    try:
+        return {"on_target_fraction": dive_on_target(run_dir, video)}
+    except PgvError as exc:
+        return {"on_target_error": str(exc)}
+    except Exception as exc:  # a figure must not fail a complete run
+        return {"on_target_error": describe(exc)}

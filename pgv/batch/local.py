@@ -10,6 +10,7 @@ import time
 from collections import deque
 from collections.abc import Callable, Iterator
 from multiprocessing.connection import Connection, wait
+from typing import Any
 
 from pgv.batch.job import failed, run_video
 from pgv.batch.plan import BatchPlan, Job
@@ -19,7 +20,9 @@ from pgv.signals import children_ignore_sigint, interrupt_once_on_sigterm
 
 __all__ = ["OnFrames", "OnResult", "one_thread_per_process", "run_local"]
 
-OnResult = Callable[[int, RunResult], None]
+#: ``on_result(index, result, figures)``: video ``index`` of the plan is done; ``figures`` is what its job computed
+#: beside the run (:func:`pgv.batch.job.run_video`).
+OnResult = Callable[[int, RunResult, dict[str, Any]], None]
 OnFrames = Callable[[int, int, int], None]
 #: Thread-pool sizes read by OpenMP and the BLAS libraries when they load: one per worker process.
 _THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "VECLIB_MAXIMUM_THREADS")
@@ -90,14 +93,16 @@ class _Worker:
             while self.conn.poll():
                 kind, payload = self.conn.recv()
                 if kind == "done":
-                    finish(self.index, RunResult(**payload))
+                    figures = payload.pop("figures", {})
+                    finish(self.index, RunResult(**payload), figures)
                     return True
                 if on_frames is not None:
                     on_frames(self.index, *payload)
             return False
         except (EOFError, OSError):
             self.process.join()
-            finish(self.index, failed(*self.job[:2], f"the worker process died ({_exit_text(self.process.exitcode)})"))
+            finish(self.index, failed(*self.job[:2], f"the worker process died ({_exit_text(self.process.exitcode)})"),
+                   {})
             return True
 
     def close(self) -> None:

@@ -10,7 +10,7 @@ import csv
 import time
 from collections import Counter
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
 from typing import Any
@@ -40,6 +40,8 @@ class BatchResult:
     results: tuple[RunResult, ...]
     seconds: float
     interrupted: bool
+    #: What each video's job computed beside its run (by index in the plan; :func:`pgv.batch.job.run_video`).
+    figures: Mapping[int, Mapping[str, Any]] = field(default_factory=dict)
 
     @property
     def counts(self) -> dict[str, int]:
@@ -157,7 +159,8 @@ def run_batch(
         ``None`` for local worker processes, ``"local"`` for a local Dask cluster, or the address of a Dask
         scheduler (``tcp://HOST:PORT``) whose workers see the archive and the output folder at the same paths.
     on_result : callable, optional
-        Called as ``on_result(index, result)`` when video ``index`` of the plan is done.
+        Called as ``on_result(index, result, figures)`` when video ``index`` of the plan is done (``figures``: what
+        its job computed beside the run, e.g. the on-target fraction of a synthetic dive).
     on_frames : callable, optional
         Called as ``on_frames(index, frames_done, frames_expected)`` while a local worker analyzes video ``index``.
 
@@ -183,11 +186,14 @@ def run_batch(
     except OSError as exc:
         raise InputError(f"cannot create output folder {plan.out}: {exc.strerror or exc}") from None
     results: dict[int, RunResult] = dict(plan.skipped)
+    figures: dict[int, dict[str, Any]] = {}
 
-    def finish(index: int, result: RunResult) -> None:
+    def finish(index: int, result: RunResult, computed: dict[str, Any]) -> None:
         results[index] = result
+        if computed:
+            figures[index] = computed
         if on_result is not None:
-            on_result(index, result)
+            on_result(index, result, computed)
 
     start = time.perf_counter()
     if scheduler is None:
@@ -201,4 +207,5 @@ def run_batch(
         tuple(results.get(i) or _unfinished(v) for i, v in enumerate(plan.videos)),
         time.perf_counter() - start,
         interrupted,
+        figures,
     )

@@ -18,7 +18,7 @@ from pgv.errors import InputError
 from pgv.reports.layout import MANIFEST_NAME
 from pgv.synthetic.names import truth_path_for
 
-__all__ = ["cached_on_target", "dive_on_target"]
+__all__ = ["cached_on_target", "dive_on_target", "remember_on_target"]
 
 
 def _stamp(path: Path) -> list[int]:
@@ -47,6 +47,18 @@ def cached_on_target(
     fraction = dive_on_target(run_dir, video)
     cache[str(run_dir)] = {**key, "fraction": fraction}
     return fraction
+
+
+def remember_on_target(
+    cache: dict[str, Any], run_dir: str | os.PathLike[str], video: str | os.PathLike[str], fraction: float | None
+) -> None:
+    """Put a fraction computed elsewhere (by the batch worker that made the run, right after it) in ``cache``, with
+    the stamps :func:`cached_on_target` checks; nothing if the manifest or the truth file cannot be stamped."""
+    try:
+        key = {"manifest": _stamp(Path(run_dir) / MANIFEST_NAME), "truth": _stamp(truth_path_for(Path(video)))}
+    except OSError:
+        return
+    cache[str(run_dir)] = {**key, "fraction": fraction}
 
 
 def dive_on_target(run_dir: str | os.PathLike[str], video: str | os.PathLike[str]) -> float | None:
