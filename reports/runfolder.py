@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Collection
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -187,12 +188,13 @@ def _read_table(path: Path, schema: Schema, image_side: float = math.inf) -> pd.
     return table
 
 
-def load_run(run_dir: str | os.PathLike[str]) -> RunData:
+def load_run(run_dir: str | os.PathLike[str], *, tables: Collection[str] = ("foas", "overall", "removed")) -> RunData:
     """Read a complete run folder.
 
     Every field of the manifest the readers use and every cell of every table is checked first, so that a
     tampered or damaged run folder is refused with one line naming the file and the field before anything is drawn
-    or measured.
+    or measured. ``tables`` names the tables to read (``"foas"``, ``"overall"``, ``"removed"``); the others are
+    left empty (their columns, no row), for a reader that needs one table only.
 
     Raises
     ------
@@ -208,6 +210,9 @@ def load_run(run_dir: str | os.PathLike[str]) -> RunData:
         k = int(info["index"])
         folder = path / segment_dir_name(k)
         side = max(float(manifest["input"]["width"]), float(manifest["input"]["height"]))
-        foas, overall, removed = (_read_table(folder / s.file_name, s, side) for s in (FOAS, OVERALL, REMOVED))
+        foas, overall, removed = (
+            _read_table(folder / s.file_name, s, side) if name in tables else pd.DataFrame(columns=s.header)
+            for name, s in (("foas", FOAS), ("overall", OVERALL), ("removed", REMOVED))
+        )
         segments[k] = SegmentData(k, info, foas, overall, removed)
     return RunData(path, manifest, segments)

@@ -77,7 +77,7 @@ def dive_on_target(run_dir: str | os.PathLike[str], video: str | os.PathLike[str
     if not truth_path.is_file():
         return None
     truth = read_truth(truth_path)
-    foas = load_run(run_dir).foas
+    foas = load_run(run_dir, tables=("foas",)).foas
     if len(foas) == 0:
         return None
     try:
