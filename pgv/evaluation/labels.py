@@ -58,7 +58,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.stats import rankdata
 
 from pgv.evaluation.defaults import DEFAULT_HORIZON_FRAMES, DEFAULT_SWITCH_TOLERANCE_PX, DEFAULT_VELOCITY_WINDOW
 from pgv.evaluation.metrics import apply_homography, points_in_polygon, track_error
@@ -421,6 +420,8 @@ def roc_auc(scores: ArrayLike, labels: ArrayLike) -> float:
     n_neg = y.size - n_pos
     if n_pos == 0 or n_neg == 0:
         return math.nan
+    from scipy.stats import rankdata  # here: scipy.stats costs ~0.8 s to import, and only the AUC needs it
+
     ranks = rankdata(s)  # average ranks: ties count one half
     return float((ranks[y].sum() - n_pos * (n_pos + 1) / 2.0) / (n_pos * n_neg))
 
