@@ -62,6 +62,11 @@ def _worker_main(conn: Connection) -> None:
     with contextlib.suppress(KeyboardInterrupt, Interrupted, EOFError, BrokenPipeError):
         while (job := conn.recv()) is not None:
             conn.send(("done", run_video(*job, on_progress=report)))
+        # Told to stop with nothing left to do: leave without the interpreter's teardown of numpy, OpenCV and pandas
+        # (~0.3 s that the batch's parent, joining its last worker, would wait for). Every file the worker wrote
+        # was synced and renamed in place before its result was sent; nothing is left to flush.
+        conn.close()
+        os._exit(0)
 
 
 def _exit_text(code: int | None) -> str:
