@@ -26,7 +26,13 @@ from pgv.evaluation.centring import CENTRED_FRACTION, CentringSummary, centring_
 from pgv.perceptibility.camera import DEFAULT_HFOV_DEG
 from pgv.perceptibility.params import AnalysisParams
 from pgv.synthetic import DiveSimulator, SimulationParams, TrajectoryParams, WaterParams
-from pgv.synthetic.closed_loop import CLOSED_LOOP_MASK_CENTRE, VehicleParams, fly_closed_loop, open_loop_truths
+from pgv.synthetic.closed_loop import (
+    CLOSED_LOOP_AIM,
+    CLOSED_LOOP_MASK_CENTRE,
+    VehicleParams,
+    fly_closed_loop,
+    open_loop_truths,
+)
 from pgv.synthetic.truth import record_dive, truth_path_for
 
 _SIZE = re.compile(r"^\s*(\d+)\s*[xX]\s*(\d+)\s*$")
@@ -87,6 +93,7 @@ def build_closed_loop(
     drift_noise: float | None = None,
     drift_tau: float | None = None,
     mask_centre: str | None = None,
+    aim: str | None = None,
 ) -> tuple[AnalysisParams, VehicleParams]:
     """The flying pipeline's parameters and the vehicle of the ``--closed-loop`` options (``None``: default).
 
@@ -104,7 +111,8 @@ def build_closed_loop(
         "drift_tau_s": drift_tau,
     }
     try:
-        analysis = AnalysisParams.from_options(kp=kp, kd=kd, mask_centre=mask_centre or CLOSED_LOOP_MASK_CENTRE)
+        analysis = AnalysisParams.from_options(kp=kp, kd=kd, mask_centre=mask_centre or CLOSED_LOOP_MASK_CENTRE,
+                                               aim=aim or CLOSED_LOOP_AIM)
         vehicle = dataclasses.replace(_VEHICLE, **{k: v for k, v in given.items() if v is not None})
     except ValueError as exc:
         raise UsageError(str(exc)) from exc
@@ -160,6 +168,11 @@ def simulate(
                      f"(--closed-loop). [default: {CLOSED_LOOP_MASK_CENTRE}]"),
     ] = None,
     kd: o.Kd = None,
+    aim: Annotated[
+        str | None,
+        typer.Option("--aim", help="What the flying pipeline's servo centres: hull (the FOAs' hull centre, the paper) "
+                     f"or salient (the salient superpixels' centroid) (--closed-loop). [default: {CLOSED_LOOP_AIM}]"),
+    ] = None,
     vehicle_tau: Annotated[
         float | None,
         typer.Option(
@@ -217,7 +230,7 @@ def simulate(
     """Render a synthetic dive: a camera approaching a reef target, with ground truth per frame."""
     if out.suffix.lower() != ".mp4":
         raise UsageError(f"--out must name an .mp4 file, got {str(out)!r}")
-    loop_options = {"--kp": kp, "--kd": kd, "--mask-centre": mask_centre, "--vehicle-tau": vehicle_tau,
+    loop_options = {"--kp": kp, "--kd": kd, "--mask-centre": mask_centre, "--aim": aim, "--vehicle-tau": vehicle_tau,
                     "--max-yaw-rate": max_yaw_rate,
                     "--initial-yaw": initial_yaw, "--drift": drift, "--drift-noise": drift_noise,
                     "--drift-tau": drift_tau}
@@ -238,6 +251,7 @@ def simulate(
     analysis, vehicle = build_closed_loop(
         kp=kp, kd=kd, vehicle_tau=vehicle_tau, max_yaw_rate=max_yaw_rate, initial_yaw=initial_yaw,
         drift=drift, drift_noise=drift_noise, drift_tau=drift_tau, mask_centre=mask_centre,
+        aim=aim,
     )
     n = params.frame_count
     simulator = DiveSimulator(params)

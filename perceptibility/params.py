@@ -24,6 +24,8 @@ __all__ = [
     "PERCEPTIBILITY_UNITS",
     "POLICIES",
     "RULES",
+    "SERVO_AIMS",
+    "SERVO_DERIVATIVES",
     "TASKS",
     "TASK_COMPONENTS",
     "AnalysisParams",
@@ -271,6 +273,12 @@ class MaskParams:
                 raise ValueError(f"segment boundaries must increase, got {list(self.boundaries)}")
 
 
+#: Sources of the servo's error rate (the same as :data:`pgv.perceptibility.servo.DERIVATIVES`).
+SERVO_DERIVATIVES: tuple[str, ...] = ("hull", "foas")
+#: Aim points of the servo (the same as :data:`pgv.perceptibility.servo.AIMS`).
+SERVO_AIMS: tuple[str, ...] = ("hull", "salient")
+
+
 @dataclass(frozen=True)
 class ServoParams:
     """PD visual-servo gains (design §7): ``r = kp·e + kd·de/dt`` with the error ``e`` in pixels.
@@ -294,17 +302,30 @@ class ServoParams:
         Derivative yaw gain, rad per pixel (rad/s per px/s); 0 makes the yaw law proportional only.
     pitch_kp, pitch_kd : float
         The same for pitch on the vertical error; 0 disables the pitch command (the paper steers yaw only).
+    derivative : {"hull", "foas"}
+        Source of the error rate of the derivative term: ``hull`` differences the hull-centre error from frame to
+        frame; ``foas`` is the mean image velocity of the FOAs present in both frames
+        (:func:`pgv.perceptibility.servo.matched_motion_rate`), which does not jump when FOAs are added or removed.
     """
 
     yaw_kp: float = 0.003
     yaw_kd: float = 0.0003
     pitch_kp: float = 0.0
     pitch_kd: float = 0.0
+    derivative: str = "hull"
+    aim: str = "hull"
+    aim_saliency: float = 0.5
 
     def __post_init__(self) -> None:
         for name in ("yaw_kp", "yaw_kd", "pitch_kp", "pitch_kd"):
             if not math.isfinite(getattr(self, name)):
                 raise ValueError(f"servo gain {name} must be finite, got {getattr(self, name)!r}")
+        if self.derivative not in SERVO_DERIVATIVES:
+            raise ValueError(f"servo derivative must be one of {', '.join(SERVO_DERIVATIVES)}, got {self.derivative!r}")
+        if self.aim not in SERVO_AIMS:
+            raise ValueError(f"servo aim must be one of {', '.join(SERVO_AIMS)}, got {self.aim!r}")
+        if not (math.isfinite(self.aim_saliency) and 0.0 <= self.aim_saliency <= 1.0):
+            raise ValueError(f"servo aim_saliency must be in [0, 1], got {self.aim_saliency!r}")
 
 
 #: Removal policies (:mod:`pgv.perceptibility.policy`): which flagged vertices are removed, and when.
@@ -374,7 +395,8 @@ PERCEPTIBILITY_UNITS: Mapping[str, str] = MappingProxyType(
 #: Names of the options that shape an analysis, as ``pgv analyze`` / ``pgv batch`` and config files spell them.
 ANALYSIS_OPTIONS = frozenset(
     {"foas", "rule", "task", "depth", "hfov", "focal", "segments", "scales", "growth", "stride", "start", "end",
-     "kp", "kd", "pitch_kp", "pitch_kd", "policy", "persist", "horizon", "refresh", "mask_centre"}
+     "kp", "kd", "pitch_kp", "pitch_kd", "policy", "persist", "horizon", "refresh", "mask_centre",
+     "derivative", "aim"}
 )
 # Options whose AnalysisParams field has another name.
 _FIELD_OF_OPTION = {"depth": "depth_m", "hfov": "hfov_deg", "focal": "focal_px"}
@@ -514,6 +536,9 @@ class AnalysisParams:
             raise ValueError(f"{len(mask_kw['boundaries'])} segment boundaries need as many --scales")
         servo_kw = {f"yaw_{k}": float(given.pop(k)) for k in ("kp", "kd") if k in given}
         servo_kw.update({k: float(given.pop(k)) for k in ("pitch_kp", "pitch_kd") if k in given})
+        for key in ("derivative", "aim"):
+            if key in given:
+                servo_kw[key] = given.pop(key)
         renamed = {_FIELD_OF_OPTION.get(k, k): v for k, v in given.items()}
         return cls(
             tracking=tracking,

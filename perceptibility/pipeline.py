@@ -19,8 +19,10 @@ Order of operations within frame ``t``:
    flagged vertices are removed now (:mod:`pgv.perceptibility.policy`: the paper's every-frame removal,
    persistence, or anticipation of the exit); the frame's rows report these FOAs, with their vertex and removed
    flags;
-5. the servo error is the hull centre of the FOAs that were kept (not removed) minus the principal point;
-   the PD law turns it into a yaw-rate (and pitch-rate) command (design §7);
+5. the servo error is the hull centre of the FOAs that were kept (not removed) minus the principal point (or, with
+   ``params.servo.aim == "salient"``, the centroid of the frame's salient superpixels,
+   :func:`pgv.perceptibility.servo.salient_centre`, the closed loop's default); the PD law turns it into a
+   yaw-rate (and pitch-rate) command (design §7);
 6. removed and lost FOAs are replaced by candidates nearest the most relevant point (design §5.3); the
    replacements are reported from frame ``t + 1`` on, flagged ``is_new`` there.
 
@@ -44,7 +46,7 @@ from pgv.perceptibility.hull import hull_centre
 from pgv.perceptibility.mask import MaskSchedule
 from pgv.perceptibility.params import AnalysisParams
 from pgv.perceptibility.policy import RemovalPolicy, rule_margins
-from pgv.perceptibility.servo import PitchServo, YawServo, servo_error
+from pgv.perceptibility.servo import PitchServo, YawServo, matched_motion_rate, salient_centre, servo_error
 from pgv.perceptibility.superpixels import Candidates, MaskImage, candidates_from, mask_attention, mask_image
 from pgv.perceptibility.tracking import FoaTracker, LkImage
 
@@ -85,7 +87,8 @@ class FrameResult:
     classified : bool
         Whether the vertices were classified (``"tied"`` frames were, with nothing removed).
     hull_centre : (2,) ndarray, float, pixels
-        Centre used for the servo error (NaN when there is no FOA).
+        Centre used for the servo error: the kept FOAs' hull centre (NaN when there is no FOA), or with the servo's
+        ``aim == "salient"`` the salient centroid (the hull centre when the frame has no salient superpixel).
     error_px : (2,) ndarray, float, pixels
         ``hull_centre − (cx, cy)``.
     error_deg : (2,) ndarray, float, degrees
@@ -183,6 +186,7 @@ class Analyzer:
         self._mask_centre: tuple[float, float] | None = None
         self._depths = None
         self._last_time: float | None = None
+        self._previous_foas: tuple[NDArray[np.int64], NDArray[np.float64]] | None = None
         self._pending_new: set[int] = set()
         self._frames_without_salient_point = 0
         self._frames_unclassified = 0
@@ -298,17 +302,29 @@ class Analyzer:
         kept = foas.xy[~removed]
         # With nothing (or everything) removed this is the hull of all the FOAs, which classification has.
         centre = hull_centre(kept) if 0 < kept.shape[0] < n else cls.centre
+        if self.params.servo.aim == "salient":
+            salient = salient_centre(candidates.xy, candidates.saliency, candidates.area,
+                                     self.params.servo.aim_saliency)
+            if np.all(np.isfinite(salient)):
+                centre = salient
         if np.all(np.isfinite(centre)):
             self._mask_centre = (float(centre[0]), float(centre[1]))
         error = servo_error(centre, cam)
         error_px, error_rad = np.asarray(error.px, dtype=float), np.asarray(error.rad, dtype=float)
         dt = None if self._last_time is None else time_s - self._last_time
         if np.all(np.isfinite(error_px)) and (dt is None or dt > 0):
-            yaw_rate = self.yaw.step(float(error_px[0]), dt if dt is not None else 1.0)
-            pitch_rate = self.pitch.step(float(error_px[1]), dt if dt is not None else 1.0)
+            rate: list[float | None] = [None, None]
+            if self.params.servo.derivative == "foas":
+                motion = None
+                if dt is not None and self._previous_foas is not None:
+                    motion = matched_motion_rate(*self._previous_foas, foas.ids, foas.xy, dt)
+                rate = [0.0, 0.0] if motion is None else [float(motion[0]), float(motion[1])]
+            yaw_rate = self.yaw.step(float(error_px[0]), dt if dt is not None else 1.0, rate[0])
+            pitch_rate = self.pitch.step(float(error_px[1]), dt if dt is not None else 1.0, rate[1])
         else:
             yaw_rate = pitch_rate = 0.0
         self._last_time = time_s
+        self._previous_foas = (foas.ids.copy(), foas.xy.copy())
         t4 = time.perf_counter()
 
         is_new = foas.is_new | np.array([i in self._pending_new for i in foas.ids.tolist()], bool)

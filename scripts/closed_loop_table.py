@@ -25,9 +25,18 @@ from typing import Any
 
 from pgv.evaluation.centring import centring_summary
 from pgv.evaluation.suite import numbers_argument
-from pgv.perceptibility.params import MASK_CENTRES, POLICIES, RULES, AnalysisParams
+from pgv.perceptibility.params import (
+    MASK_CENTRES,
+    MASK_GROWTHS,
+    POLICIES,
+    RULES,
+    SERVO_AIMS,
+    SERVO_DERIVATIVES,
+    AnalysisParams,
+)
 from pgv.synthetic import DiveSimulator, SimulationParams
 from pgv.synthetic.closed_loop import (
+    CLOSED_LOOP_AIM,
     CLOSED_LOOP_MASK_CENTRE,
     VehicleParams,
     fly_closed_loop,
@@ -69,8 +78,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--seeds", type=lambda s: numbers_argument(s, int), default=(7, 11, 12), help="default 7,11,12")
     parser.add_argument("--kp", type=float, default=None, help="yaw kp (default: ServoParams)")
     parser.add_argument("--kd", type=float, default=None, help="yaw kd (default: ServoParams)")
+    parser.add_argument("--aim", choices=SERVO_AIMS, default=CLOSED_LOOP_AIM,
+                        help=f"what the servo centres (default {CLOSED_LOOP_AIM}, as pgv simulate --closed-loop)")
+    parser.add_argument("--derivative", choices=SERVO_DERIVATIVES, default=None,
+                        help="source of the servo's error rate (default: ServoParams)")
     parser.add_argument("--mask-centre", choices=MASK_CENTRES, default=CLOSED_LOOP_MASK_CENTRE,
                         help=f"default {CLOSED_LOOP_MASK_CENTRE}, as pgv simulate --closed-loop")
+    parser.add_argument("--growth", choices=MASK_GROWTHS, default=None, help="mask growth (default: MaskParams)")
     parser.add_argument("--policy", choices=POLICIES, default=None, help="default: the rule's")
     parser.add_argument("--rule", choices=RULES, default=None, help="default: DEFAULT_RULE")
     parser.add_argument("--persist", type=int, default=None, help="persist_frames (default: RemovalParams)")
@@ -78,9 +92,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--scenario", action="append", choices=list(SCENARIOS), help="only these (repeatable)")
     parser.add_argument("--jobs", type=int, default=2, help="dives at once (default 2)")
     args = parser.parse_args(argv)
-    options = {k: v for k, v in {"kp": args.kp, "kd": args.kd, "mask_centre": args.mask_centre,
-                                 "policy": args.policy, "rule": args.rule, "persist": args.persist,
-                                 "refresh": args.refresh}.items()
+    options = {k: v for k, v in {"kp": args.kp, "kd": args.kd, "aim": args.aim, "derivative": args.derivative,
+                                 "mask_centre": args.mask_centre, "policy": args.policy, "rule": args.rule,
+                                 "persist": args.persist, "refresh": args.refresh,
+                                 "growth": args.growth}.items()
                if v is not None}
     try:
         analysis = AnalysisParams.from_options(**options)
@@ -91,7 +106,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
         rows = list(pool.map(scenario_row, jobs))
     print(f"rule {analysis.rule}, policy {analysis.removal.policy}, mask centre {analysis.mask.centre}, "
-          f"kp {analysis.servo.yaw_kp:g}, kd {analysis.servo.yaw_kd:g}; 640x360, 12 s, 20 fps")
+          f"growth {analysis.mask.growth}, aim {analysis.servo.aim}, kp {analysis.servo.yaw_kp:g}, "
+          f"kd {analysis.servo.yaw_kd:g}, derivative {analysis.servo.derivative}; 640x360, 12 s, 20 fps")
     print("| scenario | seed | closed loop: centred, median / p90 \\|dx\\| | open loop |")
     print("|---|---:|---|---|")
     worst = 1.0

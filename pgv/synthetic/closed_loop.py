@@ -43,6 +43,7 @@ from pgv.perceptibility.pipeline import Analyzer, FrameResult
 from pgv.synthetic.render import DiveSimulator, FrameTruth, SimulatedFrame
 
 __all__ = [
+    "CLOSED_LOOP_AIM",
     "CLOSED_LOOP_MASK_CENTRE",
     "ClosedLoopFrame",
     "VehicleParams",
@@ -56,6 +57,10 @@ __all__ = [
 #: Where the flying pipeline centres its attention mask by default: on the hull it steers towards
 #: (:class:`pgv.perceptibility.params.MaskParams`), so a target that drifts off centre keeps its FOAs.
 CLOSED_LOOP_MASK_CENTRE = "hull"
+#: What the flying pipeline's servo aims at by default: the centroid of the frame's salient superpixels
+#: (:func:`pgv.perceptibility.servo.salient_centre`), not the FOAs' hull centre, which stays on the physical points the
+#: FOAs started on and, as the camera closes in, ends up 60-110 px off the target's centre (README, "Closed loop").
+CLOSED_LOOP_AIM = "salient"
 
 #: Random stream of the yaw drift: ``default_rng([seed, 7])``, after the streams 1–6 of :mod:`.render`.
 _DISTURBANCE = 7
@@ -233,7 +238,8 @@ def fly_closed_loop(
         The dive: scene, approach with its sway, renderer.
     params : AnalysisParams, optional
         The pipeline that flies (default: ``pgv analyze``'s defaults with the mask centred on the hull,
-        :data:`CLOSED_LOOP_MASK_CENTRE`); it analyzes every frame (``stride``, ``start`` and ``end`` are ignored)
+        :data:`CLOSED_LOOP_MASK_CENTRE`, and the servo aimed at the salient centroid, :data:`CLOSED_LOOP_AIM`); it
+        analyzes every frame (``stride``, ``start`` and ``end`` are ignored)
         with the simulated camera's true intrinsics.
     vehicle : VehicleParams, optional
         The vehicle's yaw response and disturbance (default :class:`VehicleParams`, with its drift); the
@@ -244,7 +250,7 @@ def fly_closed_loop(
     ClosedLoopFrame
         In frame order.
     """
-    params = params or AnalysisParams.from_options(mask_centre=CLOSED_LOOP_MASK_CENTRE)
+    params = params or AnalysisParams.from_options(mask_centre=CLOSED_LOOP_MASK_CENTRE, aim=CLOSED_LOOP_AIM)
     fps = simulator.params.fps
     n = simulator.frame_count
     analyzer = Analyzer(simulator.camera, params, MaskSchedule(n, fps, params.mask))
