@@ -64,7 +64,7 @@ def _key(name: str) -> str:
 
 
 #: Config keys that have no command-line option (they shape the analysis all the same): their kind of value.
-CONFIG_ONLY: dict[str, str] = {"pitch_kp": "float", "pitch_kd": "float"}
+CONFIG_ONLY: dict[str, str] = {"pitch_kp": "float", "pitch_kd": "float", "aim": "str", "derivative": "str"}
 _KINDS = {"int": "an integer", "float": "a number", "str": "a string", "Path": "a path (a string)",
           "bool": "true or false"}
 

@@ -288,11 +288,14 @@ class ServoParams:
     so ``kp`` sets a loop time constant ``1 / (f·kp)``: 1.0 s at f = 320 px. When FOAs were replaced every frame the
     hull centre jumped whenever FOAs were replaced and a derivative term turned each jump into a yaw-rate spike, so
     ``kd`` was 0; with the default removal policy (:mod:`pgv.perceptibility.policy`) FOAs live for tens of frames
-    and the hull centre moves smoothly (median 0.6 px per frame on the sample), so the loop is PD. Over the README's
-    15 closed-loop dives (``scripts/closed_loop_table.py``) ``kp = 0.003``, ``kd = 0.0003`` centred 14 in >= 90% of
-    frames, ``kp = 0.002``, ``kd = 0.0002`` 13, and ``kp = 0.004``, ``kd = 0.0004`` rejected a strong (15°) sway
-    better but centred worse on other dives (README, "Closed loop"). The gains are per pixel: for frames of another
-    width, scale them by ``640 / width`` to keep the time constant.
+    and the hull centre moves smoothly (median 0.6 px per frame on the sample), so the loop is PD. With the servo
+    aimed at the hull centre, every gain tried (kd 0.0003-0.0016 at kp 0.003, and kp 0.002 or 0.004) left one or more
+    of the README's 15 closed-loop dives (``scripts/closed_loop_table.py``, seeds 7, 11, 12) below 90% of frames
+    centred, and which dive failed changed with the gain: the failures were of the aim (the FOAs sat on one side of
+    the target), not of the control. Aimed at the salient centroid (``aim = "salient"``, the closed loop's default),
+    ``kp = 0.003``, ``kd = 0.0003`` centre all 15 in >= 90% of frames (worst 95.8%) and 24 of 25 dives at seeds 1-5
+    (README, "Closed loop"). The gains are per pixel: for frames of another width, scale them by ``640 / width`` to
+    keep the time constant.
 
     Attributes
     ----------
@@ -302,6 +305,14 @@ class ServoParams:
         Derivative yaw gain, rad per pixel (rad/s per px/s); 0 makes the yaw law proportional only.
     pitch_kp, pitch_kd : float
         The same for pitch on the vertical error; 0 disables the pitch command (the paper steers yaw only).
+    aim : {"hull", "salient"}
+        What the error is measured on: ``hull``, the centre of the kept FOAs' hull (the paper; ``pgv analyze``'s
+        default); ``salient``, the centroid of the frame's salient superpixels
+        (:func:`pgv.perceptibility.servo.salient_centre`; the hull centre when none is salient), which does not depend
+        on which physical points the FOAs started on (the closed loop's default,
+        :data:`pgv.synthetic.closed_loop.CLOSED_LOOP_AIM`).
+    aim_saliency : float
+        ``salient``: a superpixel counts when its saliency is at least this fraction of the frame's highest; in [0, 1].
     derivative : {"hull", "foas"}
         Source of the error rate of the derivative term: ``hull`` differences the hull-centre error from frame to
         frame; ``foas`` is the mean image velocity of the FOAs present in both frames

@@ -2,6 +2,7 @@
 the servo turn right and shrinks the offset, under a drift the open loop loses the target while the closed loop keeps
 it centred, the truth holds the flown poses, and ``pgv simulate --closed-loop`` records them."""
 
+import itertools
 import json
 import math
 
@@ -12,10 +13,13 @@ from typer.testing import CliRunner
 from pgv.cli.app import app
 from pgv.evaluation.centring import centring_summary
 from pgv.evaluation.labels import target_offsets
+from pgv.perceptibility.mask import MaskSchedule
 from pgv.perceptibility.params import AnalysisParams, ServoParams
-from pgv.perceptibility.servo import YawServo, servo_error
+from pgv.perceptibility.pipeline import Analyzer
+from pgv.perceptibility.servo import YawServo, matched_motion_rate, salient_centre, servo_error
 from pgv.synthetic import DiveSimulator, SimulationParams, TrajectoryParams
 from pgv.synthetic.closed_loop import (
+    CLOSED_LOOP_AIM,
     VehicleParams,
     YawVehicle,
     fly_closed_loop,
@@ -246,6 +250,7 @@ def test_simulate_closed_loop_writes_the_flown_dive_and_compares_it_with_the_ope
     assert len(list(VideoSource(video))) == len(truth) == 10
     loop = truth.parameters["closed_loop"]
     assert loop["vehicle"]["initial_yaw_deg"] == -10.0 and loop["analysis"]["servo"]["yaw_kp"] == 0.01
+    assert loop["analysis"]["servo"]["aim"] == CLOSED_LOOP_AIM == "salient"
     assert (loop["vehicle"]["drift_deg_s"], loop["vehicle"]["drift_noise_deg_s"]) == (0.0, 0.0)
     simulator = DiveSimulator(SimulationParams(seed=2, width=320, height=180, fps=10.0,
                                                trajectory=TrajectoryParams(duration_s=1.0)))
@@ -256,7 +261,7 @@ def test_simulate_closed_loop_writes_the_flown_dive_and_compares_it_with_the_ope
     assert summary["centring"]["closed_loop"]["within_horizontal"] == expected.within_horizontal
 
 
-@pytest.mark.parametrize("option", ["--kp", "--drift", "--drift-noise", "--drift-tau"])
+@pytest.mark.parametrize("option", ["--kp", "--aim", "--drift", "--drift-noise", "--drift-tau"])
 def test_closed_loop_options_need_closed_loop(tmp_path, option):
     result = runner.invoke(app, [*CLI, option, "0.5", "--out", str(tmp_path / "d.mp4")])
     assert result.exit_code == 2 and "--closed-loop" in result.stderr and option in result.stderr
@@ -289,3 +294,38 @@ def test_the_closed_loop_table_script_loads():
     script = Path(__file__).resolve().parents[1] / "scripts" / "closed_loop_table.py"
     done = subprocess.run([sys.executable, str(script), "--help"], capture_output=True, text=True, check=False)
     assert done.returncode == 0 and "--seeds" in done.stdout, done.stderr
+
+
+def analyzed(params, frames=3):
+    """Analyze the first ``frames`` frames of the SMALL dive; returns (prepared frames, results)."""
+    simulator = DiveSimulator(SMALL)
+    analyzer = Analyzer(simulator.camera, params, MaskSchedule(SMALL.frame_count, SMALL.fps, params.mask))
+    prepared, results = [], []
+    for k, f in zip(range(frames), simulator.frames(), strict=False):
+        p = analyzer.attend(analyzer.prepare(f.image, k))
+        prepared.append(p)
+        results.append(analyzer.process(None, k, k / SMALL.fps, prepared=p))
+    return simulator, prepared, results
+
+
+def test_a_salient_aim_servos_on_the_centroid_of_the_frames_salient_superpixels():
+    params = AnalysisParams.from_options(aim="salient", kp=0.01, kd=0.001)
+    simulator, prepared, results = analyzed(params)
+    for p, r in zip(prepared, results, strict=True):
+        c = p.candidates
+        np.testing.assert_allclose(r.hull_centre, salient_centre(c.xy, c.saliency, c.area, 0.5))
+        np.testing.assert_allclose(r.error_px, simulator.camera.to_centred(r.hull_centre))
+    dt = 1.0 / SMALL.fps
+    expected = 0.01 * results[1].error_px[0] + 0.001 * (results[1].error_px[0] - results[0].error_px[0]) / dt
+    assert results[1].yaw_rate == pytest.approx(expected)
+
+
+def test_a_foa_derivative_is_the_mean_image_velocity_of_the_matched_foas():
+    params = AnalysisParams.from_options(derivative="foas", kp=0.01, kd=0.001)
+    _, _, results = analyzed(params)
+    assert results[0].yaw_rate == pytest.approx(0.01 * results[0].error_px[0])  # no previous frame
+    dt = 1.0 / SMALL.fps
+    for before, now in itertools.pairwise(results):
+        rate = matched_motion_rate(before.ids, before.xy, now.ids, now.xy, dt)
+        assert rate is not None
+        assert now.yaw_rate == pytest.approx(0.01 * now.error_px[0] + 0.001 * rate[0])
