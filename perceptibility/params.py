@@ -289,13 +289,13 @@ class ServoParams:
     hull centre jumped whenever FOAs were replaced and a derivative term turned each jump into a yaw-rate spike, so
     ``kd`` was 0; with the default removal policy (:mod:`pgv.perceptibility.policy`) FOAs live for tens of frames
     and the hull centre moves smoothly (median 0.6 px per frame on the sample), so the loop is PD. With the servo
-    aimed at the hull centre, every gain tried (kd 0.0003-0.0016 at kp 0.003, and kp 0.002 or 0.004) left one or more
-    of the README's 15 closed-loop dives (``scripts/closed_loop_table.py``, seeds 7, 11, 12) below 90% of frames
-    centred, and which dive failed changed with the gain: the failures were of the aim (the FOAs sat on one side of
-    the target), not of the control. Aimed at the salient centroid (``aim = "salient"``, the closed loop's default),
-    ``kp = 0.003``, ``kd = 0.0003`` centre all 15 in >= 90% of frames (worst 95.8%) and 24 of 25 dives at seeds 1-5
-    (README, "Closed loop"). The gains are per pixel: for frames of another width, scale them by ``640 / width`` to
-    keep the time constant.
+    aimed at the hull centre, every gain tried (kd 0.0003-0.0016 at kp 0.003, and kp 0.002 or 0.004) but kd 0.0012
+    left one to three of the README's 15 closed-loop dives (``scripts/closed_loop_table.py``, seeds 7, 11, 12) below
+    90% of frames centred, a different dive for each gain, and kd 0.0012 failed 10 of 25 dives at seeds 1-5: the
+    failures were of the aim (the FOAs sat on one side of the target), not of the control. Aimed at the salient
+    centroid (``aim = "salient"``, the closed loop's default), ``kp = 0.003``, ``kd = 0.0003`` centre all 15 in
+    >= 90% of frames (worst 95.8%) and 24 of 25 dives at seeds 1-5 (README, "Closed loop").
+    The gains are per pixel: for frames of another width, scale them by ``640 / width`` to keep the time constant.
 
     Attributes
     ----------
