@@ -24,6 +24,8 @@ __all__ = [
     "PERCEPTIBILITY_UNITS",
     "POLICIES",
     "RULES",
+    "SERVO_AIMS",
+    "SERVO_DERIVATIVES",
     "TASKS",
     "TASK_COMPONENTS",
     "AnalysisParams",
@@ -271,6 +273,12 @@ class MaskParams:
                 raise ValueError(f"segment boundaries must increase, got {list(self.boundaries)}")
 
 
+#: Sources of the servo's error rate (the same as :data:`pgv.perceptibility.servo.DERIVATIVES`).
+SERVO_DERIVATIVES: tuple[str, ...] = ("hull", "foas")
+#: Aim points of the servo (the same as :data:`pgv.perceptibility.servo.AIMS`).
+SERVO_AIMS: tuple[str, ...] = ("hull", "salient")
+
+
 @dataclass(frozen=True)
 class ServoParams:
     """PD visual-servo gains (design §7): ``r = kp·e + kd·de/dt`` with the error ``e`` in pixels.
@@ -280,11 +288,14 @@ class ServoParams:
     so ``kp`` sets a loop time constant ``1 / (f·kp)``: 1.0 s at f = 320 px. When FOAs were replaced every frame the
     hull centre jumped whenever FOAs were replaced and a derivative term turned each jump into a yaw-rate spike, so
     ``kd`` was 0; with the default removal policy (:mod:`pgv.perceptibility.policy`) FOAs live for tens of frames
-    and the hull centre moves smoothly (median 0.6 px per frame on the sample), so the loop is PD. Over the README's
-    15 closed-loop dives (``scripts/closed_loop_table.py``) ``kp = 0.003``, ``kd = 0.0003`` centred 14 in >= 90% of
-    frames, ``kp = 0.002``, ``kd = 0.0002`` 13, and ``kp = 0.004``, ``kd = 0.0004`` rejected a strong (15°) sway
-    better but centred worse on other dives (README, "Closed loop"). The gains are per pixel: for frames of another
-    width, scale them by ``640 / width`` to keep the time constant.
+    and the hull centre moves smoothly (median 0.6 px per frame on the sample), so the loop is PD. With the servo
+    aimed at the hull centre, every gain tried (kd 0.0003-0.0016 at kp 0.003, and kp 0.002 or 0.004) but kd 0.0012
+    left one to three of the README's 15 closed-loop dives (``scripts/closed_loop_table.py``, seeds 7, 11, 12) below
+    90% of frames centred, a different dive for each gain, and kd 0.0012 failed 10 of 25 dives at seeds 1-5: the
+    failures were of the aim (the FOAs sat on one side of the target), not of the control. Aimed at the salient
+    centroid (``aim = "salient"``, the closed loop's default), ``kp = 0.003``, ``kd = 0.0003`` centre all 15 in
+    >= 90% of frames (worst 95.8%) and 24 of 25 dives at seeds 1-5 (README, "Closed loop").
+    The gains are per pixel: for frames of another width, scale them by ``640 / width`` to keep the time constant.
 
     Attributes
     ----------
@@ -294,17 +305,38 @@ class ServoParams:
         Derivative yaw gain, rad per pixel (rad/s per px/s); 0 makes the yaw law proportional only.
     pitch_kp, pitch_kd : float
         The same for pitch on the vertical error; 0 disables the pitch command (the paper steers yaw only).
+    aim : {"hull", "salient"}
+        What the error is measured on: ``hull``, the centre of the kept FOAs' hull (the paper; ``pgv analyze``'s
+        default); ``salient``, the centroid of the frame's salient superpixels
+        (:func:`pgv.perceptibility.servo.salient_centre`; the hull centre when none is salient), which does not depend
+        on which physical points the FOAs started on (the closed loop's default,
+        :data:`pgv.synthetic.closed_loop.CLOSED_LOOP_AIM`).
+    aim_saliency : float
+        ``salient``: a superpixel counts when its saliency is at least this fraction of the frame's highest; in [0, 1].
+    derivative : {"hull", "foas"}
+        Source of the error rate of the derivative term: ``hull`` differences the hull-centre error from frame to
+        frame; ``foas`` is the mean image velocity of the FOAs present in both frames
+        (:func:`pgv.perceptibility.servo.matched_motion_rate`), which does not jump when FOAs are added or removed.
     """
 
     yaw_kp: float = 0.003
     yaw_kd: float = 0.0003
     pitch_kp: float = 0.0
     pitch_kd: float = 0.0
+    derivative: str = "hull"
+    aim: str = "hull"
+    aim_saliency: float = 0.5
 
     def __post_init__(self) -> None:
         for name in ("yaw_kp", "yaw_kd", "pitch_kp", "pitch_kd"):
             if not math.isfinite(getattr(self, name)):
                 raise ValueError(f"servo gain {name} must be finite, got {getattr(self, name)!r}")
+        if self.derivative not in SERVO_DERIVATIVES:
+            raise ValueError(f"servo derivative must be one of {', '.join(SERVO_DERIVATIVES)}, got {self.derivative!r}")
+        if self.aim not in SERVO_AIMS:
+            raise ValueError(f"servo aim must be one of {', '.join(SERVO_AIMS)}, got {self.aim!r}")
+        if not (math.isfinite(self.aim_saliency) and 0.0 <= self.aim_saliency <= 1.0):
+            raise ValueError(f"servo aim_saliency must be in [0, 1], got {self.aim_saliency!r}")
 
 
 #: Removal policies (:mod:`pgv.perceptibility.policy`): which flagged vertices are removed, and when.
@@ -374,7 +406,8 @@ PERCEPTIBILITY_UNITS: Mapping[str, str] = MappingProxyType(
 #: Names of the options that shape an analysis, as ``pgv analyze`` / ``pgv batch`` and config files spell them.
 ANALYSIS_OPTIONS = frozenset(
     {"foas", "rule", "task", "depth", "hfov", "focal", "segments", "scales", "growth", "stride", "start", "end",
-     "kp", "kd", "pitch_kp", "pitch_kd", "policy", "persist", "horizon", "refresh", "mask_centre"}
+     "kp", "kd", "pitch_kp", "pitch_kd", "policy", "persist", "horizon", "refresh", "mask_centre",
+     "derivative", "aim"}
 )
 # Options whose AnalysisParams field has another name.
 _FIELD_OF_OPTION = {"depth": "depth_m", "hfov": "hfov_deg", "focal": "focal_px"}
@@ -514,6 +547,9 @@ class AnalysisParams:
             raise ValueError(f"{len(mask_kw['boundaries'])} segment boundaries need as many --scales")
         servo_kw = {f"yaw_{k}": float(given.pop(k)) for k in ("kp", "kd") if k in given}
         servo_kw.update({k: float(given.pop(k)) for k in ("pitch_kp", "pitch_kd") if k in given})
+        for key in ("derivative", "aim"):
+            if key in given:
+                servo_kw[key] = given.pop(key)
         renamed = {_FIELD_OF_OPTION.get(k, k): v for k, v in given.items()}
         return cls(
             tracking=tracking,
