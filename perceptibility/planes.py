@@ -103,7 +103,11 @@ def yuv_to_bgr(
     (h, w, 3) ndarray, uint8
         Rounded and clipped to 0–255.
     """
-    stacked = cv2.merge([np.asarray(c, np.float32) for c in (y, u, v)])
+    planes = [np.asarray(c) for c in (y, u, v)]
+    if all(c.dtype == np.uint8 for c in planes):  # one pass: OpenCV rounds and saturates to uint8 itself
+        stacked = cv2.merge(planes)
+        return cv2.transform(stacked, _affine(full_range)).reshape(stacked.shape)
+    stacked = cv2.merge([c.astype(np.float32) for c in planes])
     return cv2.transform(stacked, _affine(full_range)).round().clip(0, 255).astype(np.uint8).reshape(stacked.shape)
 
 

@@ -170,9 +170,19 @@ def mask_image(
         return MaskImage(downsample(image[y0:y1, x0:x1], size), (x0, y0, x1, y1), step)
     cx0, cy0, cx1, cy1 = x0 // 2, y0 // 2, (x1 + 1) // 2, (y1 + 1) // 2
     planes = [downsample(image.y[y0:y1, x0:x1], size)]
-    planes += [downsample(c[cy0:cy1, cx0:cx1], size) for c in (image.u, image.v)]
+    planes += [_chroma_to(c[cy0:cy1, cx0:cx1], size) for c in (image.u, image.v)]
     bgr = yuv_to_bgr(*planes, full_range=image.full_range)
     return MaskImage(bgr, (x0, y0, x1, y1), step)
+
+
+def _chroma_to(plane: NDArray[np.uint8], size: tuple[int, int]) -> NDArray[np.uint8]:
+    """A half-resolution chroma crop at the processing size ``(w, h)``: bilinear to twice the size, then 2 × 2
+    area means (as :func:`pgv.perceptibility.attention.downsample` does beyond a factor 2). The chroma crop is
+    usually between 1 and 2 times the processing size, where OpenCV's area resampling takes its slow
+    non-integer path (~7× this)."""
+    w, h = size
+    return cv2.resize(cv2.resize(plane, (2 * w, 2 * h), interpolation=cv2.INTER_LINEAR), (w, h),
+                      interpolation=cv2.INTER_AREA)
 
 
 def mask_attention(mask: MaskImage, *, attention_params: AttentionParams | None = None) -> MaskAttention:
