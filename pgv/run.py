@@ -459,20 +459,20 @@ _Ahead = tuple[int, float, Any, PreparedFrame]
 
 
 def decoder_threads() -> int:
-    """FFmpeg threads of the decoding process: one per CPU this process may use.
+    """FFmpeg threads of the decoding process: one per CPU this process may use, but one, and at least one.
 
-    Measured (``benchmarks/bench_throughput.py``, 2 CPUs): on HD frames the decoding process, which also prepares
-    each frame at full resolution, is the slower side, and with one FFmpeg thread the analysis waits for it while a
-    core idles; with two, decoding takes up that idle time. When the analysis is the slower side instead, the
-    decoding process attends frames ahead (:func:`_frames_ahead`) and the second thread costs only FFmpeg's frame
-    threading overhead, 2-30% more CPU per frame on these clips (720p MPEG-4, 1374x900 MPEG-4, 640x360 H.264; measured
-    under load, so noisy).
+    Measured (``analyze_video`` with 1 and 2 threads, 3 alternating rounds, 2 CPUs, PyAV decoding to planes): 284
+    against 267 frames/s on the 720p synthetic dive, 308 against 291 on the 640×360 aquarium clip, 159 against 159
+    on the 1374×900 render. Decoding to planes costs ~1–1.5 ms a frame at HD, less than the analysis on the other
+    CPU, so a second FFmpeg thread only adds frame-threading overhead where the analysis holds the other CPU. (With
+    OpenCV, whose decoding also converted every frame to BGR, the decoding process was the slower side on HD frames
+    and two threads were better.)
     """
     try:
         cpus = len(os.sched_getaffinity(0))
     except (AttributeError, OSError):
         cpus = os.cpu_count() or 1
-    return max(1, cpus)
+    return max(1, cpus - 1)
 
 
 def _frames_ahead(source: VideoSource, analyzer: Analyzer, *, prefetch: str) -> Iterable[_Ahead]:
