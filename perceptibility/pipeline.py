@@ -332,7 +332,8 @@ class Analyzer:
         else:
             yaw_rate = pitch_rate = 0.0
         self._last_time = time_s
-        self._previous_foas = (foas.ids.copy(), foas.xy.copy())
+        if self.params.servo.derivative == "foas":  # the positions the next frame's error rate is measured from
+            self._previous_foas = (foas.ids.copy(), foas.xy.copy())
         t4 = time.perf_counter()
 
         is_new = foas.is_new | np.array([i in self._pending_new for i in foas.ids.tolist()], bool)
