@@ -63,6 +63,7 @@ from pgv.evaluation.defaults import DEFAULT_HORIZON_FRAMES, DEFAULT_SWITCH_TOLER
 from pgv.evaluation.metrics import apply_homography, points_in_polygon, track_error
 from pgv.perceptibility.camera import Camera
 from pgv.perceptibility.classify import RULES, classify_vertices
+from pgv.perceptibility.policy import frames_to_border
 
 __all__ = [
     "DEFAULT_HORIZON_FRAMES",
@@ -322,12 +323,7 @@ def velocity_frames_to_exit(
     now = np.flatnonzero(previous >= 0)
     then = previous[now]
     velocity = (p[now] - p[then]) / (f[now] - f[then])[:, None]  # px per frame
-    low = np.array([-0.5, -0.5])
-    high = np.array([camera.width - 0.5, camera.height - 0.5])
-    border = np.where(velocity > 0, high, low)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        per_axis = np.where(velocity != 0, (border - p[now]) / velocity, np.inf)
-    result[now] = np.maximum(per_axis.min(axis=1), 0.0)
+    result[now] = frames_to_border(p[now], velocity, camera.width, camera.height)  # the removal policy's d_j
     return result
 
 
