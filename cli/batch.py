@@ -107,21 +107,20 @@ def _on_target(result: BatchResult, *, quiet: bool) -> dict[int, dict[str, Any]]
         if r.status in (STATUS_FAILED, STATUS_INTERRUPTED):
             continue
         computed = result.figures.get(i, {})
-        if "on_target_error" in computed:  # the worker found a truth file that does not fit the run
-            if not quiet:
-                typer.echo(f"pgv batch: warning: {video.name}: no on-target fraction ({computed['on_target_error']})",
-                           err=True)
-            continue
-        if "on_target_fraction" in computed:  # computed by the worker, right after the run: only remembered here
+        error = computed.get("on_target_error")  # the worker found a truth file that does not fit the run
+        fraction = None
+        if error is None and "on_target_fraction" in computed:  # computed by the worker right after the run
             fraction = computed["on_target_fraction"]
             remember_on_target(cache, video.run_dir, video.path, fraction)
-        else:  # a run this batch skipped as complete: from the cache, or computed once
+        elif error is None:  # a run this batch skipped as complete: from the cache, or computed once
             try:
                 fraction = cached_on_target(cache, video.run_dir, video.path)
-            except InputError as exc:  # a truth file that does not fit: the column stays empty, and the batch says why
-                if not quiet:
-                    typer.echo(f"pgv batch: warning: {video.name}: no on-target fraction ({exc})", err=True)
-                continue
+            except InputError as exc:
+                error = str(exc)
+        if error is not None:  # a truth file that does not fit: the column stays empty, and the batch says why
+            if not quiet:
+                typer.echo(f"pgv batch: warning: {video.name}: no on-target fraction ({error})", err=True)
+            continue
         if fraction is not None:
             extra[i] = {"on_target_fraction": fraction}
     with contextlib.suppress(OSError):  # a cache that cannot be written is computed again next time

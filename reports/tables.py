@@ -255,7 +255,11 @@ def format_value(value: object, fmt: str) -> str:
         return "1" if value else "0"
     if fmt == "d":
         return str(int(value))  # type: ignore[call-overload]
-    x = float(value)  # type: ignore[arg-type]
+    return _float_text(float(value), fmt)  # type: ignore[arg-type]
+
+
+def _float_text(x: float, fmt: str) -> str:
+    """A float cell: empty for NaN and infinities, and no minus sign on a value that rounds to zero."""
     if not math.isfinite(x):
         return ""
     text = format(x, fmt)
@@ -270,18 +274,7 @@ def format_cells(values: Any, fmt: str) -> list[str]:
     items = values.tolist() if hasattr(values, "tolist") else list(values)
     if fmt in ("s", "b", "d"):
         return [format_value(v, fmt) for v in items]
-    out = []
-    for v in items:
-        if v is None:
-            out.append("")
-            continue
-        x = float(v)
-        if x != x or x in (math.inf, -math.inf):
-            out.append("")
-            continue
-        text = format(x, fmt)
-        out.append("0" + text[2:] if text.startswith("-0") and float(text) == 0.0 else text)
-    return out
+    return ["" if v is None else _float_text(float(v), fmt) for v in items]
 
 
 class SegmentTables:

@@ -105,7 +105,5 @@ def on_target_figures(video: str, run_dir: str) -> dict[str, Any]:
         return {}
     try:
         return {"on_target_fraction": dive_on_target(run_dir, video)}
-    except PgvError as exc:
-        return {"on_target_error": str(exc)}
     except Exception as exc:  # a figure must not fail a complete run
         return {"on_target_error": describe(exc)}

@@ -26,6 +26,17 @@ def _stamp(path: Path) -> list[int]:
     return [stat.st_size, stat.st_mtime_ns]
 
 
+def _key(run_dir: str | os.PathLike[str], truth_path: Path) -> dict[str, list[int]]:
+    """What a cache entry is valid for: the size and modification time of the run's manifest and of the truth.
+
+    Raises
+    ------
+    OSError
+        If either cannot be stamped.
+    """
+    return {"manifest": _stamp(Path(run_dir) / MANIFEST_NAME), "truth": _stamp(truth_path)}
+
+
 def cached_on_target(
     cache: dict[str, Any], run_dir: str | os.PathLike[str], video: str | os.PathLike[str]
 ) -> float | None:
@@ -38,7 +49,7 @@ def cached_on_target(
     if not truth_path.is_file():
         return None
     try:
-        key = {"manifest": _stamp(Path(run_dir) / MANIFEST_NAME), "truth": _stamp(truth_path)}
+        key = _key(run_dir, truth_path)
     except OSError:
         return dive_on_target(run_dir, video)
     entry = cache.get(str(run_dir))
@@ -55,7 +66,7 @@ def remember_on_target(
     """Put a fraction computed elsewhere (by the batch worker that made the run, right after it) in ``cache``, with
     the stamps :func:`cached_on_target` checks; nothing if the manifest or the truth file cannot be stamped."""
     try:
-        key = {"manifest": _stamp(Path(run_dir) / MANIFEST_NAME), "truth": _stamp(truth_path_for(Path(video)))}
+        key = _key(run_dir, truth_path_for(Path(video)))
     except OSError:
         return
     cache[str(run_dir)] = {**key, "fraction": fraction}
