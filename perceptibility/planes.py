@@ -30,6 +30,8 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from pgv.perceptibility.colour import check_bgr_image
+
 __all__ = ["YuvFrame", "luma_to_gray", "yuv_from_bgr", "yuv_to_bgr"]
 
 # BT.601: R, G, B from (y', u', v') with u' = Cb, v' = Cr centred; rows in BGR order for OpenCV images.
@@ -118,16 +120,18 @@ def luma_to_gray(y: NDArray[np.uint8], *, full_range: bool = False) -> NDArray[n
 
 def yuv_from_bgr(image_bgr: NDArray[np.uint8]) -> YuvFrame:
     """The limited-range YUV 4:2:0 planes of a BGR image (the inverse of :func:`yuv_to_bgr`, chroma averaged over
-    2 × 2 blocks): for frames that come as BGR, from a decoder that gives no planes, or in tests.
+    2 × 2 blocks), as an encoder makes them: the reference the tests hold the planes' path against.
 
     Parameters
     ----------
     image_bgr : (H, W, 3) ndarray, uint8
+
+    Raises
+    ------
+    ValueError
+        If the image is not a non-empty (H, W, 3) uint8 array.
     """
-    if not (image_bgr.ndim == 3 and image_bgr.shape[2] == 3 and image_bgr.dtype == np.uint8 and image_bgr.size):
-        raise ValueError(
-            f"image_bgr must be a non-empty (H, W, 3) uint8 array, got {image_bgr.shape} {image_bgr.dtype}"
-        )
+    check_bgr_image(image_bgr)
     h, w = image_bgr.shape[:2]
     rgb = image_bgr[..., ::-1].astype(np.float64)
     luma = rgb @ _LUMA
