@@ -17,9 +17,10 @@ import traceback
 from typing import Annotated, Any
 
 import typer
-from typer.core import TyperArgument, TyperGroup, TyperOption
+from typer.core import TyperArgument, TyperCommand, TyperGroup, TyperOption
 
 from pgv.cli import output
+from pgv.cli.coercion import use_plain_values
 from pgv.errors import PgvError
 from pgv.signals import terminate_as_interrupt
 
@@ -96,8 +97,18 @@ class _Option(TyperOption):
         return _TYPE_METAVARS.get(bare, bare.upper())
 
 
+class _Command(TyperCommand):
+    """A command whose help option, made when a command line is parsed, converts its value as the others do."""
+
+    def get_help_option(self, ctx: Any) -> Any:
+        return use_plain_values(super().get_help_option(ctx))
+
+
 def _clean_metavars(command: Any) -> Any:
+    if type(command) is TyperCommand:
+        command.__class__ = _Command
     for param in command.params:
+        use_plain_values(param)
         if type(param) is TyperArgument:
             param.__class__ = _Argument
         elif type(param) is TyperOption:
@@ -130,6 +141,9 @@ class PgvGroup(TyperGroup):
     def list_commands(self, ctx: Any) -> list[str]:
         return list(COMMANDS)
 
+    def get_help_option(self, ctx: Any) -> Any:
+        return use_plain_values(super().get_help_option(ctx))
+
     def get_command(self, ctx: Any, cmd_name: str) -> Any:
         return load_command(cmd_name) if cmd_name in COMMANDS else None
 
@@ -139,6 +153,8 @@ class PgvGroup(TyperGroup):
 
     def main(self, *args: Any, standalone_mode: bool = True, **kwargs: Any) -> Any:
         arguments = kwargs.get("args", args[0] if args else None)
+        for param in self.params:  # the group's own options (--version, completion): values as the commands'
+            use_plain_values(param)
         _ARGS.append(list(arguments) if arguments is not None else sys.argv[1:])
         output.reset()
         try:
