@@ -222,5 +222,35 @@ def _root(
 
 
 def main() -> None:
-    """Console-script entry point (``pgv``)."""
-    app(prog_name="pgv")
+    """Console-script entry point (``pgv``, ``python -m pgv``): runs the command, then leaves without tearing down.
+
+    Once the command has returned, every output is closed and in place (pgv writes through
+    :mod:`pgv.atomic`), so the interpreter's teardown (freeing numpy, OpenCV, PyAV and every module one by one,
+    ~0.05–0.1 s after an analysis) is skipped: the exit handlers run (``atexit``: pools, temporary folders,
+    ``weakref.finalize``), both streams are flushed, and the process exits with the command's code.
+    """
+    try:
+        app(prog_name="pgv")
+        code: int = 0
+    except SystemExit as exc:
+        if exc.code is None or isinstance(exc.code, int):
+            code = exc.code or 0
+        else:  # sys.exit("message"): printed, exit 1, as the interpreter does
+            print(exc.code, file=sys.stderr)
+            code = 1
+    _leave(code)
+
+
+def _leave(code: int) -> None:
+    """Exit handlers, flushed streams, then ``os._exit(code)`` (see :func:`main`)."""
+    import atexit
+
+    try:
+        atexit._run_exitfuncs()
+    finally:
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError):  # a closed pipe (pgv ... | head): nothing more can be said
+                pass
+        os._exit(code)

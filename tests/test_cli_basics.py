@@ -34,3 +34,27 @@ def test_python_dash_m_pgv_runs():
     proc = subprocess.run([sys.executable, "-m", "pgv", "--version"], capture_output=True, text=True, check=False)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == f"pgv {__version__}"
+
+
+def _main_with(argv: list[str], before: str = "") -> subprocess.CompletedProcess[str]:
+    """``pgv.cli.app.main`` in a fresh interpreter, with ``before`` run first (e.g. an exit handler registered)."""
+    script = f"import atexit, sys\n{before}\nsys.argv = {['pgv', *argv]!r}\nfrom pgv.cli.app import main\nmain()\n"
+    return subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+
+
+def test_main_runs_exit_handlers_and_flushes_before_leaving():
+    """main() skips the interpreter's teardown, not the exit handlers nor buffered output, and keeps the code."""
+    handler = "atexit.register(lambda: print('handler ran', file=sys.stderr))\nprint('buffered', end='')"
+    proc = _main_with(["--version"], before=handler)
+    assert proc.returncode == 0
+    assert proc.stdout == f"bufferedpgv {__version__}\n"  # the print before the command, unflushed, then its line
+    assert proc.stderr == "handler ran\n"
+    usage = _main_with(["no-such-command"], before=handler)
+    assert usage.returncode == 2
+    assert usage.stderr.splitlines()[-1] == "handler ran"
+
+
+def test_main_sys_exit_with_a_message_prints_it_and_exits_1():
+    proc = _main_with(["--version"], before="import typer\ntyper.echo = lambda *a, **k: sys.exit('gone')")
+    assert proc.returncode == 1
+    assert proc.stderr.strip() == "gone"
