@@ -171,7 +171,7 @@ class RemovalPolicy:
             if len(h) >= 2:
                 velocity[k] = (h[-1] - h[0]) / (len(h) - 1)
         known = np.isfinite(velocity).all(axis=1)
-        fallback = _column_median(velocity[known]) if known.any() else np.zeros(2)
+        fallback = column_median(velocity[known]) if known.any() else np.zeros(2)
         velocity[~known] = fallback
         distance = frames_to_border(pos, velocity, self.width, self.height)
         with np.errstate(invalid="ignore"):
@@ -190,9 +190,10 @@ class RemovalPolicy:
         return PolicyDecision(removed, flags, streak, to_exit, velocity)
 
 
-def _column_median(values: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``np.median(values, axis=0)`` of a non-empty ``(n, k)`` array without NaN, bit for bit, ~20x cheaper on the
-    few rows of a frame (a sort instead of numpy's general partition-and-mean machinery)."""
+def column_median(values: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``np.median(values, axis=0)`` of a non-empty ``(n, k)`` (or ``(n,)``) array without NaN, bit for bit, ~20x
+    cheaper on the few rows of a frame (a sort instead of numpy's general partition-and-mean machinery, which also
+    imports ``numpy.ma`` on first use)."""
     ordered = np.sort(values, axis=0)
     half = ordered.shape[0] // 2
     return ordered[half] if ordered.shape[0] % 2 else (ordered[half - 1] + ordered[half]) / 2.0

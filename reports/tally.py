@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from pgv.perceptibility.policy import column_median
 from pgv.reports.tables import FOAS, OVERALL, REMOVED
 
 __all__ = ["RunTally"]
@@ -61,11 +62,11 @@ class RunTally:
             "frames_classified": self.classified,
             "foa_rows": int(lengths.sum()),
             "tracks": int(lengths.size),
-            "median_track_length": float(np.median(lengths)) if lengths.size else math.nan,
+            "median_track_length": float(column_median(lengths)) if lengths.size else math.nan,
             "max_track_length": int(lengths.max()) if lengths.size else 0,
             "removed_rows": self.removed_rows,
-            "median_perceptibility": float(np.median(omega)) if omega.size else math.nan,
-            "median_abs_servo_error_px": float(np.median(finite)) if finite.size else math.nan,
+            "median_perceptibility": float(column_median(omega)) if omega.size else math.nan,
+            "median_abs_servo_error_px": float(column_median(finite)) if finite.size else math.nan,
             "max_abs_servo_error_px": float(finite.max()) if finite.size else math.nan,
         }
         return {k: None if isinstance(v, float) and math.isnan(v) else v for k, v in values.items()}

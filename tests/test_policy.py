@@ -7,7 +7,7 @@ import pytest
 
 from pgv.perceptibility import Camera, classify_vertices
 from pgv.perceptibility.params import DEFAULT_POLICY, AnalysisParams, RemovalParams
-from pgv.perceptibility.policy import RemovalPolicy, frames_to_border, rule_margins
+from pgv.perceptibility.policy import RemovalPolicy, column_median, frames_to_border, rule_margins
 
 W, H = 200, 100
 
@@ -99,3 +99,13 @@ def test_hybrid_anticipates_and_refreshes_a_vertex_flagged_for_long():
     policy = RemovalPolicy(RemovalParams(policy="hybrid", horizon_frames=10, refresh_frames=3, velocity_window=1), W, H)
     removed = [decide(policy, [1, 2], [[100, 50], [190 + k, 50]], [False, True]).removed.tolist() for k in range(2)]
     assert removed == [[False, False], [False, True]]  # id 2 is 8.5 frames from the border: anticipated
+
+
+def test_column_median_is_numpys_median_bit_for_bit():
+    """The sort-based median against np.median: odd and even lengths, 1-D and 2-D, floats and integers."""
+    rng = np.random.default_rng(5)
+    for n in range(1, 40):
+        for values in (rng.normal(0, 1e3, (n, 2)), rng.normal(0, 1, n), rng.integers(0, 10**6, n)):
+            expected = np.median(values, axis=0)
+            got = column_median(values)
+            assert np.array_equal(np.asarray(got, dtype=float), expected), (n, values)
