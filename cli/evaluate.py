@@ -2,12 +2,14 @@
 
 Without a truth file (a real dive) the exit labels come from the video's future frames
 (:mod:`pgv.evaluation.lookahead`); with one, both, and their agreement when the video is found. Prints a table
-(or the JSON with ``--json``) on stdout and writes the JSON to ``RUN/evaluation.json`` (or ``--out``).
+(or the JSON with ``--json``) on stdout and writes the JSON to ``RUN/evaluation.json`` (or ``--out``). Writing into
+the run folder holds the folder's lock, as ``pgv analyze`` does: a run being written is not evaluated.
 The metrics are defined in :mod:`pgv.evaluation.labels`, their aggregation in :mod:`pgv.evaluation.report`.
 """
 
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
 from typing import Annotated, Literal
 
@@ -15,6 +17,7 @@ import typer
 
 from pgv.cli import output
 from pgv.evaluation.defaults import DEFAULT_HORIZON_FRAMES, DEFAULT_SWITCH_TOLERANCE_PX, DEFAULT_VELOCITY_WINDOW
+from pgv.lock import hold_folder
 from pgv.perceptibility.params import TASKS
 from pgv.reports.layout import EVALUATION_NAME
 
@@ -63,9 +66,13 @@ def evaluate(
 
     if k is not None:  # --k, kept working as a hidden alias of --horizon
         horizon = k
-    report = evaluate_run(run, truth, horizon=horizon, task=task, switch_tolerance_px=switch_px,
-                          velocity_window=window, video=video, lookahead=not no_lookahead)
-    written = write_evaluation(report, out if out is not None else run / EVALUATION_NAME)
+    # Into the run folder: hold its lock (pgv.lock), so that the run is not being redone (pgv analyze --force)
+    # while it is read and its evaluation written. Elsewhere (--out), the run folder is only read.
+    held = hold_folder(run, "run folder") if out is None and run.is_dir() else contextlib.nullcontext()
+    with held:
+        report = evaluate_run(run, truth, horizon=horizon, task=task, switch_tolerance_px=switch_px,
+                              velocity_window=window, video=video, lookahead=not no_lookahead)
+        written = write_evaluation(report, out if out is not None else run / EVALUATION_NAME)
     if as_json:
         output.print_json_text(evaluation_json(report))
     else:

@@ -215,3 +215,23 @@ def test_without_a_truth_the_video_must_be_there(dive, analyzed_dive, tmp_path):
     other.write_bytes(b"not the video")
     line = one_error_line(runner.invoke(app, ["evaluate", str(analyzed_dive[0]), "--video", str(other)]))
     assert "is not the video" in line
+
+
+def test_a_run_folder_being_written_is_not_evaluated(dive, tmp_path):
+    """Another pgv process holds the run folder (an analysis redoing it): refused, nothing written into it; with
+    --out elsewhere the run is only read, and the evaluation goes ahead."""
+    import shutil
+
+    from pgv.lock import hold_folder
+
+    run, truth, _ = dive
+    copy = shutil.copytree(run, tmp_path / "run", ignore=shutil.ignore_patterns("evaluation.json"))
+    with hold_folder(copy, "run folder"):
+        line = one_error_line(runner.invoke(app, ["evaluate", str(copy), str(truth)]))
+        assert "is being written by another pgv process" in line
+        assert not (copy / "evaluation.json").exists()
+        elsewhere = runner.invoke(app, ["evaluate", str(copy), str(truth), "--out", str(tmp_path / "e.json")])
+        assert elsewhere.exit_code == 0, elsewhere.stderr
+    assert (tmp_path / "e.json").is_file()
+    assert runner.invoke(app, ["evaluate", str(copy), str(truth)]).exit_code == 0
+    assert (copy / "evaluation.json").is_file()

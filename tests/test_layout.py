@@ -111,9 +111,11 @@ def test_the_command_line_imports_no_heavy_library_when_it_loads():
 def test_help_and_version_import_no_heavy_library():
     for args in (["--help"], ["--version"], ["analyze", "--help"], ["batch", "--help"], ["plot", "--help"],
                  ["evaluate", "--help"], ["analyze", "--foas", "x", "v.mp4"]):
-        code = (f"import sys; sys.argv = ['pgv', *{args!r}]\n"
-                "try:\n    import pgv.cli.app as a; a.main()\nexcept SystemExit:\n    pass\n"
-                f"print(sorted({{m.split('.')[0] for m in sys.modules}} & set({sorted(HEAVY)!r})))")
+        # main() leaves with os._exit once the exit handlers have run: the modules are listed by one of them.
+        code = (f"import atexit, sys; sys.argv = ['pgv', *{args!r}]\n"
+                f"atexit.register(lambda: print(sorted({{m.split('.')[0] for m in sys.modules}} & "
+                f"set({sorted(HEAVY)!r}))))\n"
+                "import pgv.cli.app as a; a.main()\n")
         out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False).stdout
         assert out.strip().splitlines()[-1] == "[]", (args, out)
 
