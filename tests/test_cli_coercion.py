@@ -80,18 +80,16 @@ def test_analyze_command_line_does_not_import_pydantic(tmp_path: Path) -> None:
     """A whole ``pgv analyze`` command line, parsed and run to its (failed-input) end, imports no pydantic."""
     script = textwrap.dedent(
         f"""
-        import sys
+        import atexit, sys
         from pgv.cli.app import main
         sys.argv = ["pgv", "analyze", {str(tmp_path / "missing.mp4")!r}, "--out", {str(tmp_path / "run")!r},
                     "--foas", "8", "--hfov", "80.5", "--rule", "paper", "--quiet", "--no-overlay"]
-        try:
-            main()
-        except SystemExit as exc:
-            print(exc.code, "pydantic" in sys.modules)
+        atexit.register(lambda: print("pydantic" in sys.modules))  # main() leaves through the exit handlers
+        main()
         """
     )
-    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True)
-    assert proc.stdout.split() == ["1", "False"], proc.stdout + proc.stderr
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=False)
+    assert (proc.returncode, proc.stdout.split()) == (1, ["False"]), proc.stdout + proc.stderr
     assert "missing.mp4" in proc.stderr
 
 
