@@ -14,6 +14,10 @@ each measurement seconds from the others of its video, so that load from other p
 * **pgv command**: ``python -m pgv analyze VIDEO --out RUN --force --quiet`` from process start to exit, as a user
   runs it (start-up, imports, hashing, decoding, analysis, tables, commit); and **pgv internal**, the frames over
   the run's own ``total_s`` (``run.json``: from claiming the run folder to the last table committed);
+* **made longer**: a real clip at least 1280 px wide but shorter than ``--long-real`` frames (default 600) is
+  also measured in a version of that length (:func:`dive_cache.cached_long_clip`: its frames forward and backward,
+  re-encoded with its own codec and bit rate, cached): the same footage at a dive segment's length, where a
+  command's fixed start-up (~0.3 s) no longer outweighs the frames; reported beside the clip's own figures;
 * **KLT** (the generated dive only): a plain OpenCV tracking pipeline at full resolution, as design §12's second
   baseline: decode, grey, ``goodFeaturesToTrack`` (300 corners) every 10 frames, ``calcOpticalFlowPyrLK`` every frame.
 
@@ -47,7 +51,7 @@ from typing import Any
 
 import cv2
 import numpy as np
-from dive_cache import DEFAULT_CACHE, cached_dive
+from dive_cache import DEFAULT_CACHE, cached_dive, cached_long_clip
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLE = ROOT / "sample_data" / "reef_approach.mp4"
@@ -212,14 +216,21 @@ def _videos(args: argparse.Namespace) -> list[dict[str, Any]]:
     for video in videos:
         capture = cv2.VideoCapture(str(video["path"]), cv2.CAP_FFMPEG)
         video["size"] = [int(capture.get(cv2.CAP_PROP_FRAME_WIDTH)), int(capture.get(cv2.CAP_PROP_FRAME_HEIGHT))]
+        video["frame_count"] = int(capture.get(cv2.CAP_PROP_FRAME_COUNT))
         capture.release()
-    return videos
+    longer = []
+    for video in videos:  # a short HD real clip measures mostly start-up: also its dive-length version
+        if video["kind"] == "real" and video["size"][0] >= REAL_MIN_WIDTH and 0 < video["frame_count"] < args.long_real:
+            path = cached_long_clip(video["path"], args.long_real, cache=args.cache)
+            longer.append({**video, "name": path.name, "path": path, "kind": "real, made longer",
+                           "frame_count": args.long_real})
+    return videos + longer
 
 
 def _target(video: dict[str, Any]) -> float | None:
     if video["kind"] == "synthetic":
         return TARGET_SYNTHETIC
-    return TARGET_REAL if video["size"][0] >= REAL_MIN_WIDTH else None
+    return TARGET_REAL if video["size"][0] >= REAL_MIN_WIDTH else None  # also the made-longer versions (information)
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
@@ -244,6 +255,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                     "internal_fps": n_pgv / manifest["timings"]["total_s"],
                     "frames": n_pgv,
                     "command_s": s_pgv,
+                    "outside_run_s": s_pgv - manifest["timings"]["total_s"],
                 }
                 if video["kind"] == "synthetic":
                     n_klt, s_klt = measure_klt(path)
@@ -275,6 +287,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                     r["command_fps"] / r["decode_process_fps"] for r in rows
                 ),
                 "internal_vs_decode": statistics.median(r["internal_fps"] / r["decode_fps"] for r in rows),
+                "outside_run_s": statistics.median(r["outside_run_s"] for r in rows),
                 "stages_ms": _stages_ms(manifests[name][median_round]),
                 "prefetch": manifests[name][median_round].get("prefetch", {}),
             }
@@ -339,6 +352,7 @@ def report(results: dict[str, Any], before: dict[str, Any] | None) -> str:
             f"  pgv's own decoding (PyAV, YUV planes, no BGR): {v['planes_fps']:.1f} frames/s, "
             f"{v['planes_fps'] / v['decode_fps']:.2f}x decode-only",
             f"  internal / decode:        {v['internal_vs_decode']:.2f}",
+            f"  command outside the run (start-up, imports, exit): {v.get('outside_run_s', math.nan):.3f} s",
         ]
         if "internal_vs_klt" in v:
             lines.append(f"  internal / KLT ({v['klt_fps']:.1f} frames/s): "
@@ -385,6 +399,9 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=5, help="interleaved measurement rounds (default 5)")
     parser.add_argument("--cache", type=Path, default=DEFAULT_CACHE, help=f"dive cache (default {DEFAULT_CACHE})")
     parser.add_argument("--no-real", action="store_true", help=f"skip the real clips of {REAL_DIR}")
+    parser.add_argument("--long-real", type=int, default=600, metavar="FRAMES",
+                        help="also measure a FRAMES-frame version (forward-backward, re-encoded alike) of each real "
+                        f"clip at least {REAL_MIN_WIDTH} px wide and shorter than that (default 600; 0: none)")
     parser.add_argument("--no-accuracy", action="store_true", help="skip the run on the bundled sample")
     parser.add_argument("--baseline-python", metavar="PYTHON", help="also time the command of the pgv installed "
                         "for this interpreter (e.g. another checkout's .venv/bin/python) in the same rounds")

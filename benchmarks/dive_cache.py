@@ -1,4 +1,5 @@
-"""Generated benchmark dives, rendered once by ``pgv simulate`` and cached by their parameters.
+"""Generated benchmark dives, rendered once by ``pgv simulate`` and cached by their parameters; longer versions of
+short real clips, made once by :func:`cached_long_clip`.
 
 A 20 s 720p dive takes about a minute to render, so the benchmarks keep what they render in a cache folder
 (``$PGV_BENCH_CACHE``, default ``<tmp>/pgv-bench``) under a name that spells out every parameter and the pgv
@@ -16,7 +17,7 @@ from pathlib import Path
 from pgv._version import __version__
 from pgv.synthetic.truth import truth_path_for
 
-__all__ = ["DEFAULT_CACHE", "cached_dive"]
+__all__ = ["DEFAULT_CACHE", "cached_dive", "cached_long_clip"]
 
 #: Where rendered dives are kept unless ``$PGV_BENCH_CACHE`` says otherwise.
 DEFAULT_CACHE = Path(os.environ.get("PGV_BENCH_CACHE", Path(tempfile.gettempdir()) / "pgv-bench"))
@@ -54,3 +55,51 @@ def cached_dive(
                    "--duration", f"{duration_s:g}", "--fps", f"{fps:g}", "--size", f"{width}x{height}", "--quiet"]
         subprocess.run(command, check=True)
     return video, truth
+
+
+def cached_long_clip(clip: Path, frames: int, *, cache: Path = DEFAULT_CACHE) -> Path:
+    """A ``frames``-frame version of a short real ``clip``: its frames forward, then backward, and so on, re-encoded
+    once with the clip's own codec, pixel format, frame rate and bit rate (PyAV), and cached.
+
+    A clip of a hundred frames measures mostly a command's fixed start-up; this one has the clip's resolution, texture
+    and decoding cost per frame at the length of a dive segment. The name records the source's size in bytes and
+    modification time, so an edited clip is made again.
+
+    Parameters
+    ----------
+    clip : Path
+        The real clip (any container and codec PyAV reads and can encode again).
+    frames : int
+        Frames of the longer clip (>= the clip's own).
+    cache : Path
+        Cache folder.
+    """
+    import av
+
+    stat = clip.stat()
+    out = cache / f"{clip.stem}_x{frames}_{stat.st_size}_{stat.st_mtime_ns}.mp4"
+    if out.is_file():
+        return out
+    cache.mkdir(parents=True, exist_ok=True)
+    print(f"making {out.name} into {cache} (once) ...", file=sys.stderr, flush=True)
+    with av.open(str(clip)) as source:
+        stream = source.streams.video[0]
+        codec, pix_fmt = stream.codec_context.name, stream.codec_context.pix_fmt
+        rate, bit_rate = stream.average_rate, stream.bit_rate or stream.codec_context.bit_rate
+        width, height = stream.width, stream.height
+        images = [frame.to_ndarray(format=pix_fmt) for frame in source.decode(stream)]
+    cycle = images + images[-2:0:-1]  # forward then backward: no jump at the turn
+    temporary = out.with_name(f".{out.name}.tmp.mp4")
+    with av.open(str(temporary), "w") as sink:
+        video = sink.add_stream(codec, rate=rate)
+        video.width, video.height, video.pix_fmt = width, height, pix_fmt
+        if bit_rate:
+            video.bit_rate = bit_rate
+        for k in range(frames):
+            frame = av.VideoFrame.from_ndarray(cycle[k % len(cycle)], format=pix_fmt)
+            for packet in video.encode(frame):
+                sink.mux(packet)
+        for packet in video.encode():
+            sink.mux(packet)
+    os.replace(temporary, out)
+    return out
