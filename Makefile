@@ -27,9 +27,11 @@ browser:
 	     >/dev/null 2>&1; then echo "make: installed chromium for the browser tests"; \
 	  else echo "make: chromium is not installed and could not be: the browser tests will skip"; fi; }
 
+# The tests run on every CPU (pytest-xdist, one worker per CPU, each test file whole on one worker); plain
+# `$(BIN)/python -m pytest` runs them in one process.
 test: $(STAMP) browser
 	$(BIN)/ruff check .
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n auto
 
 demo: $(STAMP)
 	$(BIN)/pgv analyze $(SAMPLE) --out $(DEMO_RUN) --force --overlay

@@ -233,12 +233,15 @@ def test_mirroring_prefixes_and_list_files(tmp_path, tmp_path_factory, dives):
 def test_a_list_file_with_a_missing_entry_and_plots(tmp_path, dives):
     make_archive(tmp_path, dives, {"cam/dive.mp4": "a"})
     (tmp_path / "videos.txt").write_text("cam/dive.mp4\n# gone:\ncam/missing.mp4\n", encoding="utf-8")
-    result = batch("--list", tmp_path / "videos.txt", "--out", tmp_path / "out", "--plot", "--jobs", "1")
+    # one segment: --plot draws its 5 figures and the 2 whole-run ones (not 3 segments' 15 + 2)
+    result = batch("--list", tmp_path / "videos.txt", "--out", tmp_path / "out", "--plot", "--jobs", "1",
+                   "--segments", "0", "--scales", "1")
     assert result.exit_code == 1, result.output
     rows = summary(tmp_path / "out")
     assert rows["cam/dive.mp4"]["status"] == "complete" and rows["cam/missing.mp4"]["status"] == "failed"
     assert "missing.mp4" in rows["cam/missing.mp4"]["error"]
-    assert (tmp_path / "out" / "cam" / "dive" / "figures" / "servo.png").is_file()
+    figures = sorted(p.name for p in (tmp_path / "out" / "cam" / "dive" / "figures").iterdir())
+    assert len(figures) == 7 and {"servo.png", "fig9_removed_vertices_perceptibility_segment_1.png"} <= set(figures)
 
 
 def test_the_config_file_batch_table_applies(rerun):

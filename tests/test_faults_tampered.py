@@ -127,10 +127,11 @@ def test_values_too_large_to_draw_are_one_line_not_warnings(pristine, tmp_path, 
     run = tmp_path / "run"
     shutil.copytree(pristine, run)
     edit_cell("overall.csv", "perceptibility", 1, "1e308", segment=1)(run)
-    result = runner.invoke(app, ["plot", str(run), "--quiet"])
+    # segment 1's five figures are drawn (to temporary files) before the whole-run figure that overflows
+    result = runner.invoke(app, ["plot", str(run), "--quiet", "--segments", "1"])
     assert result.exit_code == 1
     [line] = result.stderr.splitlines()
-    assert line.startswith(f"pgv: error: {run}: cannot draw ") and "overflow" in line, line
+    assert line.startswith(f"pgv: error: {run}: cannot draw overall_perceptibility.png: ") and "overflow" in line, line
     assert "Warning" not in capfd.readouterr().err
     assert not any((run / "figures").iterdir())
 

@@ -6,7 +6,7 @@ import pytest
 from matplotlib.collections import PathCollection
 from matplotlib.image import AxesImage
 from matplotlib.lines import Line2D
-from run_fixture import build_run
+from run_fixture import FixtureSpec, build_run
 
 from pgv.errors import InputError, UsageError
 from pgv.reports import figures
@@ -21,6 +21,8 @@ SEGMENT_STEMS = (
     "fig9_removed_vertices_perceptibility",
 )
 RUN_STEMS = ("overall_perceptibility", "servo")
+#: For the tests that need a run of their own but not the module's full-size one (its many FOA ids and removals).
+SMALL = FixtureSpec(frames_per_segment=6, width=160, height=120, n_blobs=300)
 SEGMENT_FIGURES = (
     figures.fig5_frame,
     figures.fig6_foa_coordinates,
@@ -154,7 +156,7 @@ def test_fig5_shows_the_middle_ok_frame(run):
 
 
 def test_fig5_falls_back_to_a_neutral_canvas_without_the_video(tmp_path):
-    run_dir = build_run(tmp_path / "run")
+    run_dir = build_run(tmp_path / "run", spec=SMALL)
     (tmp_path / "reef_fixture.mp4").unlink()
     fig = figures.fig5_frame(load_run(run_dir), 1)
     assert "neutral canvas: video not found" in fig.get_suptitle()
@@ -162,7 +164,7 @@ def test_fig5_falls_back_to_a_neutral_canvas_without_the_video(tmp_path):
 
 
 def test_svg_format_and_segment_selection(tmp_path):
-    run_dir = build_run(tmp_path / "run")
+    run_dir = build_run(tmp_path / "run", spec=SMALL)
     written = plot_run(run_dir, fmt="svg", segments=[2])
     assert {p.name for p in written} == expected_names((2,), "svg")
     svg = (run_dir / "figures" / "servo.svg").read_text(encoding="utf-8")
@@ -176,7 +178,7 @@ def test_a_segment_not_in_the_run_is_a_usage_error(run_dir):
 
 
 def test_incomplete_folders_are_input_errors(tmp_path):
-    run_dir = build_run(tmp_path / "run")
+    run_dir = build_run(tmp_path / "run", spec=SMALL)
     (run_dir / "segment_2" / "removed.csv").unlink()
     with pytest.raises(InputError, match=r"removed\.csv: missing"):
         plot_run(run_dir)
