@@ -41,6 +41,13 @@ DRIFTING = VehicleParams(drift_deg_s=5.0)
 FAST = AnalysisParams(servo=ServoParams(yaw_kp=0.01, yaw_kd=0.0))
 
 
+@pytest.fixture(scope="module")
+def small_dive():
+    """The SMALL dive's simulator, made once (its reef takes about a second to generate): it renders the same pixels
+    and truth for the same pose and time whatever was rendered before, so the tests can share it."""
+    return DiveSimulator(SMALL)
+
+
 def reference_step(vehicle, command, dt, steps=1000):
     """Reference: classical Runge–Kutta on ``(yaw, rate)`` over one step; returns (turned degrees, rate)."""
     limit = math.radians(vehicle.params.max_yaw_rate_deg_s)
@@ -125,9 +132,9 @@ def test_the_disturbance_is_a_drift_plus_a_stationary_ou_process_fixed_by_the_se
         yaw_disturbance(params, 7, -1, 0.05)
 
 
-def test_a_target_to_the_right_makes_the_servo_turn_right_and_the_offset_shrink():
+def test_a_target_to_the_right_makes_the_servo_turn_right_and_the_offset_shrink(small_dive):
     """The sign chain: target right -> positive error -> positive yaw rate -> positive yaw -> target moves left."""
-    simulator = DiveSimulator(SMALL)
+    simulator = small_dive
     cam = simulator.camera
     vehicle = YawVehicle(HEADING_ERROR)
     servo = YawServo(kp=0.01)
@@ -145,8 +152,8 @@ def test_a_target_to_the_right_makes_the_servo_turn_right_and_the_offset_shrink(
 
 
 @pytest.fixture(scope="module")
-def flight():
-    simulator = DiveSimulator(SMALL)
+def flight(small_dive):
+    simulator = small_dive
     return simulator, list(fly_closed_loop(simulator, FAST, HEADING_ERROR))
 
 
@@ -174,8 +181,8 @@ def test_the_truth_of_a_closed_loop_frame_is_the_truth_of_the_flown_pose(flight)
         np.testing.assert_array_equal(f.frame.image, simulator.renderer.render(pose, index / SMALL.fps))
 
 
-def test_open_loop_truths_are_those_of_the_open_loop_dive():
-    simulator = DiveSimulator(SMALL)
+def test_open_loop_truths_are_those_of_the_open_loop_dive(small_dive):
+    simulator = small_dive
     for expected, got in zip(simulator.frames(), open_loop_truths(simulator), strict=True):
         np.testing.assert_array_equal(expected.truth.H, got.H)
     still = open_loop_truths(simulator, VehicleParams().still)  # no heading error, no drift
@@ -183,8 +190,8 @@ def test_open_loop_truths_are_those_of_the_open_loop_dive():
         np.testing.assert_array_equal(expected.truth.H, got.H)
 
 
-def test_without_visual_feedback_the_heading_error_accumulates():
-    simulator = DiveSimulator(SMALL)
+def test_without_visual_feedback_the_heading_error_accumulates(small_dive):
+    simulator = small_dive
     turned = open_loop_yaw(simulator, DRIFTING)
     dt = 1.0 / SMALL.fps
     expected = np.concatenate([[0.0], np.cumsum(yaw_disturbance(DRIFTING, SMALL.seed, SMALL.frame_count, dt))[:-1]])
@@ -194,8 +201,8 @@ def test_without_visual_feedback_the_heading_error_accumulates():
 
 
 @pytest.fixture(scope="module")
-def drifting_flight():
-    simulator = DiveSimulator(SMALL)
+def drifting_flight(small_dive):
+    simulator = small_dive
     return simulator, list(fly_closed_loop(simulator, FAST, DRIFTING))
 
 
@@ -296,9 +303,8 @@ def test_the_closed_loop_table_script_loads():
     assert done.returncode == 0 and "--seeds" in done.stdout, done.stderr
 
 
-def analyzed(params, frames=3):
-    """Analyze the first ``frames`` frames of the SMALL dive; returns (prepared frames, results)."""
-    simulator = DiveSimulator(SMALL)
+def analyzed(simulator, params, frames=3):
+    """Analyze the first ``frames`` frames of the SMALL dive (``simulator``); returns (prepared frames, results)."""
     analyzer = Analyzer(simulator.camera, params, MaskSchedule(SMALL.frame_count, SMALL.fps, params.mask))
     prepared, results = [], []
     for k, f in zip(range(frames), simulator.frames(), strict=False):
@@ -308,9 +314,9 @@ def analyzed(params, frames=3):
     return simulator, prepared, results
 
 
-def test_a_salient_aim_servos_on_the_centroid_of_the_frames_salient_superpixels():
+def test_a_salient_aim_servos_on_the_centroid_of_the_frames_salient_superpixels(small_dive):
     params = AnalysisParams.from_options(aim="salient", kp=0.01, kd=0.001)
-    simulator, prepared, results = analyzed(params)
+    simulator, prepared, results = analyzed(small_dive, params)
     for p, r in zip(prepared, results, strict=True):
         c = p.candidates
         np.testing.assert_allclose(r.hull_centre, salient_centre(c.xy, c.saliency, c.area, 0.5))
@@ -320,9 +326,9 @@ def test_a_salient_aim_servos_on_the_centroid_of_the_frames_salient_superpixels(
     assert results[1].yaw_rate == pytest.approx(expected)
 
 
-def test_a_foa_derivative_is_the_mean_image_velocity_of_the_matched_foas():
+def test_a_foa_derivative_is_the_mean_image_velocity_of_the_matched_foas(small_dive):
     params = AnalysisParams.from_options(derivative="foas", kp=0.01, kd=0.001)
-    _, _, results = analyzed(params)
+    _, _, results = analyzed(small_dive, params)
     assert results[0].yaw_rate == pytest.approx(0.01 * results[0].error_px[0])  # no previous frame
     dt = 1.0 / SMALL.fps
     for before, now in itertools.pairwise(results):
