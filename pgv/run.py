@@ -14,6 +14,7 @@ re-raised for the command line to report.
 from __future__ import annotations
 
 import contextlib
+import itertools
 import os
 import shutil
 import threading
@@ -51,7 +52,7 @@ from pgv.result import RunResult
 from pgv.signals import HeldSignals
 from pgv.video.forked import DecodingProcessLost, ForkPrefetcher, fork_available
 from pgv.video.prefetch import Prefetcher
-from pgv.video.source import VideoSource
+from pgv.video.source import VideoFrame, VideoSource
 from pgv.video.verify import verify_video
 
 __all__ = ["RunResult", "analyze_video", "camera_for", "default_run_dir"]
@@ -458,21 +459,32 @@ ATTEND_AHEAD_LEAD = 2
 _Ahead = tuple[int, float, Any, PreparedFrame]
 
 
-def decoder_threads() -> int:
-    """FFmpeg threads of the decoding process: one per CPU this process may use, but one, and at least one.
+#: The decoding process's choice of FFmpeg threads (:func:`_frames_ahead`): it decodes with one thread per CPU for
+#: its first ``THREAD_PROBE_FRAMES`` frames; if, from frame ``THREAD_PROBE_FROM`` on, it was ahead of the analysis
+#: enough to take on the attention of at least ``THREAD_PROBE_AHEAD`` of them, decoding is the cheaper side and it
+#: starts again with :func:`decoder_threads` (one thread fewer: the analysis holds a CPU), skipping the frames sent.
+THREAD_PROBE_FROM, THREAD_PROBE_FRAMES, THREAD_PROBE_AHEAD = 5, 20, 5
 
-    Measured (``analyze_video`` with 1 and 2 threads, 3 alternating rounds, 2 CPUs, PyAV decoding to planes): 284
-    against 267 frames/s on the 720p synthetic dive, 308 against 291 on the 640×360 aquarium clip, 159 against 159
-    on the 1374×900 render. Decoding to planes costs ~1–1.5 ms a frame at HD, less than the analysis on the other
-    CPU, so a second FFmpeg thread only adds frame-threading overhead where the analysis holds the other CPU. (With
-    OpenCV, whose decoding also converted every frame to BGR, the decoding process was the slower side on HD frames
-    and two threads were better.)
-    """
+
+def _cpus() -> int:
     try:
-        cpus = len(os.sched_getaffinity(0))
+        return len(os.sched_getaffinity(0))
     except (AttributeError, OSError):
-        cpus = os.cpu_count() or 1
-    return max(1, cpus - 1)
+        return os.cpu_count() or 1
+
+
+def decoder_threads() -> int:
+    """FFmpeg threads of the decoding process where decoding is the cheaper side: one per CPU this process may
+    use but one, and at least one.
+
+    Measured (``analyze_video`` with 1 and 2 threads, alternating rounds, 2 CPUs, PyAV decoding to planes): where
+    the analysis is the slower side, a second thread only adds frame-threading overhead (259 against 242 frames/s on
+    the 720p synthetic dive, 234 against 210 on the 1374×900 MPEG-4 render made 600 frames long); where decoding is
+    (H.264 at 8–12 Mbit/s: the 1374×900 render re-encoded, 126 against 144 frames/s, and upscaled to 1920×1080, 75
+    against 84), the second thread uses the time the analysis leaves idle. :func:`_frames_ahead` starts with one
+    thread per CPU and comes back to this many when decoding turns out to be the cheaper side.
+    """
+    return max(1, _cpus() - 1)
 
 
 def _frames_ahead(source: VideoSource, analyzer: Analyzer, *, prefetch: str) -> Iterable[_Ahead]:
@@ -497,19 +509,34 @@ def _frames_ahead(source: VideoSource, analyzer: Analyzer, *, prefetch: str) -> 
     if prefetch == "thread" or not fork_available() or (prefetch == "auto" and not alone):
         return Prefetcher(in_turn)
     attended = 0
+    threads = {"start": _cpus(), "final": _cpus()}
+    probe_decode_s = 0.0  # decoding of the probe frames, when they are decoded again
 
     def produce() -> Iterator[_Ahead]:
-        nonlocal attended
-        source.decoder_threads = decoder_threads()
-        for position, f in enumerate(source.yuv_frames()):
+        nonlocal attended, probe_decode_s
+        source.decoder_threads = threads["start"]
+        decoded: Iterator[VideoFrame] = source.yuv_frames()
+        position, ahead_in_probe = 0, 0
+        while (f := next(decoded, None)) is not None:
             prepared = analyzer.prepare(f.image, position)
             if frames.lead() >= ATTEND_AHEAD_LEAD:  # the analysis is the slower side: take its attention on
                 prepared = analyzer.attend(prepared)
                 attended += 1
+                ahead_in_probe += THREAD_PROBE_FROM <= position < THREAD_PROBE_FRAMES
             yield f.index, f.time_s, None, prepared
+            position += 1
+            if (position == THREAD_PROBE_FRAMES and threads["start"] > decoder_threads()
+                    and ahead_in_probe >= THREAD_PROBE_AHEAD):
+                # Decoding is the cheaper side: the same frames again with fewer threads, those sent skipped.
+                decoded.close()  # type: ignore[attr-defined]
+                probe_decode_s = source.decode_s
+                threads["final"] = source.decoder_threads = decoder_threads()
+                decoded = itertools.islice(source.yuv_frames(), THREAD_PROBE_FRAMES, None)
 
-    def finish() -> tuple[dict[str, Any], dict[str, float], int]:
-        return source.counters(), dict(analyzer.timings), attended
+    def finish() -> tuple[dict[str, Any], dict[str, float], int, dict[str, int]]:
+        counters = source.counters()
+        counters["decode_s"] += probe_decode_s
+        return counters, dict(analyzer.timings), attended, dict(threads)
 
     frames: ForkPrefetcher[_Ahead] = ForkPrefetcher(produce, finish=finish)
     return frames
@@ -519,7 +546,7 @@ def _take_prefetch_summary(frames: Iterable[_Ahead], source: VideoSource, analyz
     """run.json's ``prefetch`` record; a decoding process's counters and stage times become the run's."""
     if not isinstance(frames, ForkPrefetcher):
         return {"mode": "thread" if isinstance(frames, Prefetcher) else "none", "frames_attended_ahead": 0}
-    counters, child_timings, attended = frames.summary
+    counters, child_timings, attended, threads = frames.summary
     source.restore_counters(counters)
     analyzer.timings["prepare"] = child_timings["prepare"]
     for stage in ("attention", "superpixels"):  # the frames the child attended, with those attended here
@@ -527,6 +554,8 @@ def _take_prefetch_summary(frames: Iterable[_Ahead], source: VideoSource, analyz
     return {
         "mode": "process",
         "frames_attended_ahead": attended,
+        "decoder_threads": threads["final"],
+        "decoder_threads_at_start": threads["start"],
         **{f"{stage}_ahead_s": round(child_timings[stage], 4) for stage in ("attention", "superpixels")},
     }
 

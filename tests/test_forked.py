@@ -256,3 +256,53 @@ def test_a_decoding_process_that_cannot_start_is_an_error_and_a_run_then_decodes
     assert result.status == "complete" and result.frames == 10
     assert any("cannot start the decoding process" in w for w in result.warnings)
     assert json.loads((tmp_path / "run" / "run.json").read_text())["prefetch"]["mode"] == "thread"
+
+
+def _run_with_probe(tmp_path, name, monkeypatch, *, ahead, video=SAMPLE_VIDEO, params=None):
+    """``analyze_video`` in a decoding process whose thread probe needs ``ahead`` frames attended ahead (0: it always
+    comes back to fewer threads; more than the probe's frames: never), on a machine that has 2 CPUs."""
+    import pgv.run as run
+
+    monkeypatch.setattr(run, "_cpus", lambda: 2)
+    monkeypatch.setattr(run, "THREAD_PROBE_AHEAD", ahead)
+    run_dir = tmp_path / name
+    analyze_video(video, run_dir, params or AnalysisParams(end=60), prefetch="process")
+    return run_dir, json.loads((run_dir / "run.json").read_text())
+
+
+def _same_runs(first, second):
+    (a, ma), (b, mb) = first, second
+    tables = sorted(p.relative_to(a) for p in a.glob("segment_*/*.csv"))
+    assert len(tables) == 9
+    for table in tables:
+        assert (a / table).read_bytes() == (b / table).read_bytes(), table
+    for key in ("input", "counts", "warnings", "results"):
+        assert ma[key] == mb[key], key
+
+
+def test_the_decoding_process_comes_back_to_fewer_threads_and_the_run_is_the_same(tmp_path, monkeypatch):
+    """Starting again with one thread after the probe's 20 frames (those sent are skipped, not sent twice) writes
+    the run that decoding with two threads throughout writes."""
+    from pgv.run import THREAD_PROBE_FRAMES
+
+    switched = _run_with_probe(tmp_path, "switched", monkeypatch, ahead=0)
+    kept = _run_with_probe(tmp_path, "kept", monkeypatch, ahead=THREAD_PROBE_FRAMES + 1)
+    assert (switched[1]["prefetch"]["decoder_threads_at_start"], switched[1]["prefetch"]["decoder_threads"]) == (2, 1)
+    assert (kept[1]["prefetch"]["decoder_threads_at_start"], kept[1]["prefetch"]["decoder_threads"]) == (2, 2)
+    assert switched[1]["input"]["frames_decoded"] == 60 and switched[1]["counts"]["frames_analyzed"] == 60
+    _same_runs(switched, kept)
+
+
+def test_the_thread_probe_keeps_the_numbering_of_a_damaged_video_and_of_a_stride(tmp_path, monkeypatch):
+    """Frames lost to damage before and after the switch keep their numbers and counts; --start/--stride too."""
+    from corpus import corrupt_samples
+
+    damaged = tmp_path / "damaged.mp4"
+    damaged.write_bytes(corrupt_samples(SAMPLE_VIDEO.read_bytes(), [7, 33, 34], seed=3))
+    for params in (AnalysisParams(end=60), AnalysisParams(start=3, stride=2, end=90)):
+        tag = f"{params.start}_{params.stride}"
+        switched = _run_with_probe(tmp_path, f"s{tag}", monkeypatch, ahead=0, video=damaged, params=params)
+        kept = _run_with_probe(tmp_path, f"k{tag}", monkeypatch, ahead=10**6, video=damaged, params=params)
+        assert switched[1]["prefetch"]["decoder_threads"] == 1 and kept[1]["prefetch"]["decoder_threads"] == 2
+        assert switched[1]["input"]["decode_failures"] > 0  # the damage is seen, once
+        _same_runs(switched, kept)
