@@ -496,6 +496,13 @@ def _frames_ahead(source: VideoSource, analyzer: Analyzer, *, prefetch: str) -> 
     would otherwise compute itself. The CSVs are the same either way, since attention depends only on the frame.
     The child's decode counters, stage times and number of frames attended come back as the prefetcher's
     ``summary``.
+
+    FFmpeg's threads in the child are chosen by the work itself: it starts with one per CPU and, after
+    ``THREAD_PROBE_FRAMES`` frames, if it was ahead of the analysis on at least ``THREAD_PROBE_AHEAD`` of them (from
+    frame ``THREAD_PROBE_FROM``, past the first frames' warm-up), decoding is the cheaper side and a second thread
+    would only cost frame-threading overhead: it decodes again from the start with :func:`decoder_threads` threads
+    and sends on from the frame after the last one sent (the frames decoded again are the same, and so is everything
+    the run writes: ``tests/test_forked.py``). Otherwise (HD H.264: decoding is the slower side) it keeps them all.
     """
     # A fork while other threads run (a threaded Dask worker, an embedding application) could copy a lock one of
     # them holds into the child, so "auto" forks only a single-threaded process.
