@@ -18,6 +18,10 @@ each measurement seconds from the others of its video, so that load from other p
   also measured in a version of that length (:func:`dive_cache.cached_long_clip`: its frames forward and backward,
   re-encoded with its own codec and bit rate, cached): the same footage at a dive segment's length, where a
   command's fixed start-up (~0.3 s) no longer outweighs the frames; reported beside the clip's own figures;
+* **as 1080p H.264**: each such clip also as a camera of the kind that films most dives would record it
+  (``--hd-h264``, default 360 frames: forward-backward, cropped to 16:9, resized to 1920×1080 and encoded with
+  libx264 at 12 Mbit/s, cached): H.264 at that size costs several times more to decode a frame than the render's
+  MPEG-4, which moves the balance between decoding and analysis (information, like the made-longer clip);
 * **KLT** (the generated dive only): a plain OpenCV tracking pipeline at full resolution, as design §12's second
   baseline: decode, grey, ``goodFeaturesToTrack`` (300 corners) every 10 frames, ``calcOpticalFlowPyrLK`` every frame.
 
@@ -224,6 +228,11 @@ def _videos(args: argparse.Namespace) -> list[dict[str, Any]]:
             path = cached_long_clip(video["path"], args.long_real, cache=args.cache)
             longer.append({**video, "name": path.name, "path": path, "kind": "real, made longer",
                            "frame_count": args.long_real})
+        if video["kind"] == "real" and video["size"][0] >= REAL_MIN_WIDTH and args.hd_h264:
+            path = cached_long_clip(video["path"], args.hd_h264, size=(1920, 1080), codec="libx264",
+                                    bit_rate=12_000_000, cache=args.cache)
+            longer.append({**video, "name": path.name, "path": path, "kind": "real, as 1080p H.264",
+                           "size": [1920, 1080], "frame_count": args.hd_h264})
     return videos + longer
 
 
@@ -399,6 +408,9 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=5, help="interleaved measurement rounds (default 5)")
     parser.add_argument("--cache", type=Path, default=DEFAULT_CACHE, help=f"dive cache (default {DEFAULT_CACHE})")
     parser.add_argument("--no-real", action="store_true", help=f"skip the real clips of {REAL_DIR}")
+    parser.add_argument("--hd-h264", type=int, default=360, metavar="FRAMES",
+                        help=f"also measure each real clip at least {REAL_MIN_WIDTH} px wide as a FRAMES-frame "
+                        "1920x1080 H.264 clip at 12 Mbit/s (cropped, resized, re-encoded; default 360; 0: none)")
     parser.add_argument("--long-real", type=int, default=600, metavar="FRAMES",
                         help="also measure a FRAMES-frame version (forward-backward, re-encoded alike) of each real "
                         f"clip at least {REAL_MIN_WIDTH} px wide and shorter than that (default 600; 0: none)")

@@ -57,37 +57,64 @@ def cached_dive(
     return video, truth
 
 
-def cached_long_clip(clip: Path, frames: int, *, cache: Path = DEFAULT_CACHE) -> Path:
+def cached_long_clip(
+    clip: Path,
+    frames: int,
+    *,
+    size: tuple[int, int] | None = None,
+    codec: str | None = None,
+    bit_rate: int | None = None,
+    cache: Path = DEFAULT_CACHE,
+) -> Path:
     """A ``frames``-frame version of a short real ``clip``: its frames forward, then backward, and so on, re-encoded
-    once with the clip's own codec, pixel format, frame rate and bit rate (PyAV), and cached.
+    once (PyAV) and cached; by default with the clip's own codec, pixel format, frame rate and bit rate.
 
     A clip of a hundred frames measures mostly a command's fixed start-up; this one has the clip's resolution, texture
-    and decoding cost per frame at the length of a dive segment. The name records the source's size in bytes and
-    modification time, so an edited clip is made again.
+    and decoding cost per frame at the length of a dive segment. With ``size``, ``codec`` and ``bit_rate`` it is
+    also the same footage as a camera of that kind would record it (e.g. 1920×1080 H.264 at 12 Mbit/s: each frame
+    cropped to the aspect ratio of ``size`` about its centre and resized, bicubic). The name records the settings
+    and the source's size in bytes and modification time, so an edited clip is made again.
 
     Parameters
     ----------
     clip : Path
-        The real clip (any container and codec PyAV reads and can encode again).
+        The real clip (any container and codec PyAV reads).
     frames : int
-        Frames of the longer clip (>= the clip's own).
+        Frames of the longer clip.
+    size : (int, int), optional
+        ``(width, height)`` of the new clip (even numbers); default the clip's.
+    codec : str, optional
+        FFmpeg encoder (``"libx264"``); default the clip's codec.
+    bit_rate : int, optional
+        Bits per second; default the clip's.
     cache : Path
         Cache folder.
     """
     import av
+    import cv2
 
     stat = clip.stat()
-    out = cache / f"{clip.stem}_x{frames}_{stat.st_size}_{stat.st_mtime_ns}.mp4"
+    tag = "".join(f"_{v}" for v in (size and f"{size[0]}x{size[1]}", codec, bit_rate) if v)
+    out = cache / f"{clip.stem}_x{frames}{tag}_{stat.st_size}_{stat.st_mtime_ns}.mp4"
     if out.is_file():
         return out
     cache.mkdir(parents=True, exist_ok=True)
     print(f"making {out.name} into {cache} (once) ...", file=sys.stderr, flush=True)
     with av.open(str(clip)) as source:
         stream = source.streams.video[0]
-        codec, pix_fmt = stream.codec_context.name, stream.codec_context.pix_fmt
-        rate, bit_rate = stream.average_rate, stream.bit_rate or stream.codec_context.bit_rate
-        width, height = stream.width, stream.height
-        images = [frame.to_ndarray(format=pix_fmt) for frame in source.decode(stream)]
+        codec = codec or stream.codec_context.name
+        pix_fmt = "yuv420p" if size is not None else stream.codec_context.pix_fmt
+        rate = stream.average_rate
+        bit_rate = bit_rate or stream.bit_rate or stream.codec_context.bit_rate
+        width, height = size or (stream.width, stream.height)
+        fmt = "bgr24" if size is not None else pix_fmt
+        images = [frame.to_ndarray(format=fmt) for frame in source.decode(stream)]
+    if size is not None:  # crop to the new aspect ratio about the centre, then resize
+        h, w = images[0].shape[:2]
+        cw, ch = min(w, round(h * width / height)), min(h, round(w * height / width))
+        x0, y0 = (w - cw) // 2, (h - ch) // 2
+        images = [cv2.resize(im[y0 : y0 + ch, x0 : x0 + cw], (width, height), interpolation=cv2.INTER_CUBIC)
+                  for im in images]
     cycle = images + images[-2:0:-1]  # forward then backward: no jump at the turn
     temporary = out.with_name(f".{out.name}.tmp.mp4")
     with av.open(str(temporary), "w") as sink:
@@ -96,7 +123,7 @@ def cached_long_clip(clip: Path, frames: int, *, cache: Path = DEFAULT_CACHE) ->
         if bit_rate:
             video.bit_rate = bit_rate
         for k in range(frames):
-            frame = av.VideoFrame.from_ndarray(cycle[k % len(cycle)], format=pix_fmt)
+            frame = av.VideoFrame.from_ndarray(cycle[k % len(cycle)], format=fmt)
             for packet in video.encode(frame):
                 sink.mux(packet)
         for packet in video.encode():
