@@ -32,7 +32,8 @@ the round with the median command time (from ``run.json``); and the accuracy of 
 and on the bundled sample (on-target fraction and median 10-frame drift per segment; acceptance: segments 2 and 3 at
 least 90% and at most 3 px). ``--baseline-python`` also times, in the same rounds, the command of the pgv installed
 for another interpreter (the code before a change, in its own checkout and environment): before and after under the
-same load. ``--json`` saves the results; ``--before`` prints a saved run's beside them.
+same load, the two commands in turn first and second from round to round. ``--json`` saves the results;
+``--before`` prints a saved run's beside them.
 
 Usage::
 
@@ -255,6 +256,9 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                 n_decode, s_decode = measure_decode(path)
                 n_planes, s_planes = measure_decode_planes(path)
                 n_process, s_process = measure_decode_process(path)
+                old_first = args.baseline_python and k % 2 == 1  # alternate which command goes first
+                if old_first:
+                    baseline = measure_command(path, Path(tmp) / f"{path.stem}_{k}_baseline", args.baseline_python)
                 n_pgv, s_pgv, manifest = measure_command(path, Path(tmp) / f"{path.stem}_{k}")
                 row = {
                     "decode_fps": n_decode / s_decode,
@@ -270,8 +274,9 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                     n_klt, s_klt = measure_klt(path)
                     row["klt_fps"] = n_klt / s_klt
                 if args.baseline_python:
-                    n_old, s_old, old = measure_command(path, Path(tmp) / f"{path.stem}_{k}_baseline",
-                                                        args.baseline_python)
+                    if not old_first:
+                        baseline = measure_command(path, Path(tmp) / f"{path.stem}_{k}_baseline", args.baseline_python)
+                    n_old, s_old, old = baseline
                     row["baseline_command_fps"] = n_old / s_old
                     row["baseline_internal_fps"] = n_old / old["timings"]["total_s"]
                 rounds[name].append(row)
