@@ -22,6 +22,7 @@ from typer.core import TyperArgument, TyperCommand, TyperGroup, TyperOption
 from pgv.cli import output
 from pgv.cli.coercion import use_plain_values
 from pgv.errors import PgvError
+from pgv.native_threads import one_thread_each
 from pgv.signals import terminate_as_interrupt
 
 #: The commands, in the order ``pgv --help`` lists them: name -> (module under pgv.cli, its line in the listing).
@@ -224,11 +225,15 @@ def _root(
 def main() -> None:
     """Console-script entry point (``pgv``, ``python -m pgv``): runs the command, then leaves without tearing down.
 
+    The native libraries' thread pools are set to one thread first (:mod:`pgv.native_threads`), before a command
+    imports numpy.
+
     Once the command has returned, every output is closed and in place (pgv writes through
     :mod:`pgv.atomic`), so the interpreter's teardown (freeing numpy, OpenCV, PyAV and every module one by one,
     ~0.05–0.1 s after an analysis) is skipped: the exit handlers run (``atexit``: pools, temporary folders,
     ``weakref.finalize``), both streams are flushed, and the process exits with the command's code.
     """
+    one_thread_each()  # before any command imports numpy: pgv's parallelism is processes (pgv.native_threads)
     try:
         app(prog_name="pgv")
         code: int = 0

@@ -58,3 +58,14 @@ def test_main_sys_exit_with_a_message_prints_it_and_exits_1():
     proc = _main_with(["--version"], before="import typer\ntyper.echo = lambda *a, **k: sys.exit('gone')")
     assert proc.returncode == 1
     assert proc.stderr.strip() == "gone"
+
+
+def test_main_gives_the_native_libraries_one_thread_unless_the_user_chose():
+    """Set before any command imports numpy (pgv.native_threads); a value already in the environment is kept."""
+    before = ("import os\nfor name in ('OPENBLAS_NUM_THREADS', 'MKL_NUM_THREADS'):\n    os.environ.pop(name, None)\n"
+              "os.environ['OMP_NUM_THREADS'] = '3'\n"
+              "atexit.register(lambda: print(os.environ['OPENBLAS_NUM_THREADS'], os.environ['MKL_NUM_THREADS'], "
+              "os.environ['OMP_NUM_THREADS'], file=sys.stderr))")
+    proc = _main_with(["--version"], before=before)
+    assert proc.returncode == 0
+    assert proc.stderr.split() == ["1", "1", "3"]

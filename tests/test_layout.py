@@ -18,7 +18,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 #: Folder of each subpackage in the checkout (pyproject.toml's package-dir).
 FOLDERS = {"pgv.cli": ROOT / "cli", "pgv.perceptibility": ROOT / "perceptibility", "pgv.reports": ROOT / "reports"}
-FOUNDATION = {"pgv.errors", "pgv.atomic", "pgv.signals", "pgv.lock", "pgv._lazy", "pgv._version"}
+FOUNDATION = {"pgv.errors", "pgv.atomic", "pgv.signals", "pgv.lock", "pgv._lazy", "pgv._version", "pgv.native_threads"}
 #: Subsystem -> the subsystems it may import (its own always).
 MAY_IMPORT = {
     "foundation": set(),

@@ -15,6 +15,7 @@ from typing import Any
 from pgv.batch.job import failed, run_video
 from pgv.batch.plan import BatchPlan, Job
 from pgv.errors import Interrupted
+from pgv.native_threads import THREAD_VARIABLES
 from pgv.result import RunResult
 from pgv.signals import children_ignore_sigint, interrupt_once_on_sigterm
 
@@ -24,8 +25,6 @@ __all__ = ["OnFrames", "OnResult", "one_thread_per_process", "run_local"]
 #: beside the run (:func:`pgv.batch.job.run_video`).
 OnResult = Callable[[int, RunResult, dict[str, Any]], None]
 OnFrames = Callable[[int, int, int], None]
-#: Thread-pool sizes read by OpenMP and the BLAS libraries when they load: one per worker process.
-_THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "VECLIB_MAXIMUM_THREADS")
 #: Seconds between two frame-progress messages from a worker.
 _PROGRESS_PERIOD_S = 0.2
 #: Seconds a stopped worker gets to mark its run interrupted and exit before it is killed.
@@ -35,8 +34,8 @@ _STOP_TIMEOUT_S = 10.0
 @contextlib.contextmanager
 def one_thread_per_process() -> Iterator[None]:
     """Processes started within the block get one OpenMP/BLAS thread (read at import, so set in their environment)."""
-    saved = {name: os.environ.get(name) for name in _THREAD_VARIABLES}
-    os.environ.update(dict.fromkeys(_THREAD_VARIABLES, "1"))
+    saved = {name: os.environ.get(name) for name in THREAD_VARIABLES}
+    os.environ.update(dict.fromkeys(THREAD_VARIABLES, "1"))
     try:
         yield
     finally:
