@@ -230,8 +230,9 @@ def main() -> None:
 
     Once the command has returned, every output is closed and in place (pgv writes through
     :mod:`pgv.atomic`), so the interpreter's teardown (freeing numpy, OpenCV, PyAV and every module one by one,
-    ~0.05–0.1 s after an analysis) is skipped: the exit handlers run (``atexit``: pools, temporary folders,
-    ``weakref.finalize``), both streams are flushed, and the process exits with the command's code.
+    ~0.05–0.1 s after an analysis) is skipped: the other threads are waited for, the exit handlers run (``atexit``:
+    pools, temporary folders, ``weakref.finalize``), both streams are flushed, and the process exits with the
+    command's code.
     """
     one_thread_each()  # before any command imports numpy: pgv's parallelism is processes (pgv.native_threads)
     try:
@@ -247,10 +248,14 @@ def main() -> None:
 
 
 def _leave(code: int) -> None:
-    """Exit handlers, flushed streams, then ``os._exit(code)`` (see :func:`main`)."""
+    """What the interpreter does at exit before its teardown, then ``os._exit(code)`` (see :func:`main`): the
+    threads' exit hooks and a join of every non-daemon thread (``threading._shutdown``: a pool's pending work is
+    finished, as on a normal exit), the exit handlers, and both streams flushed."""
     import atexit
+    import threading
 
     try:
+        threading._shutdown()  # type: ignore[attr-defined]
         atexit._run_exitfuncs()
     finally:
         for stream in (sys.stdout, sys.stderr):

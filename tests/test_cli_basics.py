@@ -69,3 +69,16 @@ def test_main_gives_the_native_libraries_one_thread_unless_the_user_chose():
     proc = _main_with(["--version"], before=before)
     assert proc.returncode == 0
     assert proc.stderr.split() == ["1", "1", "3"]
+
+
+def test_main_waits_for_other_threads_and_a_pools_work_as_a_normal_exit_does():
+    """A non-daemon thread still running when the command returns is joined, and a thread pool's pending work is
+    done (concurrent.futures' thread-exit hook), before the process leaves."""
+    before = ("import threading, time, concurrent.futures\n"
+              "def late():\n    time.sleep(0.3); print('thread done', file=sys.stderr, flush=True)\n"
+              "threading.Thread(target=late).start()\n"
+              "pool = concurrent.futures.ThreadPoolExecutor(1)\n"
+              "pool.submit(lambda: (time.sleep(0.3), print('pool done', file=sys.stderr, flush=True)))")
+    proc = _main_with(["--version"], before=before)
+    assert proc.returncode == 0
+    assert sorted(proc.stderr.split("\n")[:-1]) == ["pool done", "thread done"], proc.stderr
