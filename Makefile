@@ -31,7 +31,7 @@ browser:
 # `$(BIN)/python -m pytest` runs them in one process.
 test: $(STAMP) browser
 	$(BIN)/ruff check .
-	$(BIN)/python -m pytest -n auto
+	$(BIN)/python -m pytest -n logical
 
 demo: $(STAMP)
 	$(BIN)/pgv analyze $(SAMPLE) --out $(DEMO_RUN) --force --overlay
