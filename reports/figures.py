@@ -600,6 +600,7 @@ def _plot_run(
                  for stem, build in _SEGMENT_FIGURES]
     todo += [(functools.partial(build, run), out / f"{stem}.{fmt}", fmt) for stem, build in _RUN_FIGURES]
     rendered: dict[Path, Path] = {}  # final name -> temporary file: every figure is drawn before any is put in place
+    done = False
     try:
         out.mkdir(exist_ok=True)
         remove_debris(out)  # of a plot killed outright (we hold the run folder)
@@ -615,9 +616,12 @@ def _plot_run(
                     on_progress(len(rendered), len(todo))
         for path in list(rendered):
             os.replace(rendered.pop(path), path)
+        done = True
     except OSError as exc:
         raise InputError(f"{out}: cannot write figures ({exc.strerror or exc})") from None
     finally:
         for tmp in rendered.values():  # an error or an interruption (SIGINT, SIGTERM) leaves no temporary file
             tmp.unlink(missing_ok=True)
+        if not done:  # nor one the loop had not recorded yet (a signal acted on between mkstemp and its record):
+            remove_debris(out)  # the figures folder is ours, we hold the run folder
     return [path for _, path, _ in todo]

@@ -149,3 +149,29 @@ def test_sigterm_during_plot_exits_130_and_leaves_no_temporary_file(tmp_path):
     _, err = proc.communicate(timeout=60)
     assert (proc.returncode, err.splitlines()) == (130, ["pgv: interrupted"]), err
     assert list(figures.iterdir()) == []  # every figure is drawn before any is put in place
+
+
+def test_an_interrupt_just_after_a_temporary_figure_is_made_leaves_no_temporary_file(tmp_path, monkeypatch):
+    """The SIGTERM test's race, made certain: the interrupt lands as the temporary file has just been created,
+    before the plot has recorded its name (under load a real signal did, and left ``.fig..._segment_1.png...tmp.png``).
+    """
+    import pgv.reports.figures as figures_module
+    from pgv.reports.figures import plot_run
+
+    run = build_run(tmp_path / "run", spec=FixtureSpec(frames_per_segment=10))
+    real = figures_module.temporary_beside
+    made = []
+
+    def then_interrupted(path, suffix=""):
+        fd, tmp = real(path, suffix)
+        made.append(tmp)
+        if len(made) == 3:
+            os.close(fd)
+            raise KeyboardInterrupt
+        return fd, tmp
+
+    monkeypatch.setattr(figures_module, "temporary_beside", then_interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        plot_run(run)
+    assert len(made) == 3 and not made[-1].exists()
+    assert list((run / "figures").iterdir()) == []
