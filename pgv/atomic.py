@@ -57,17 +57,19 @@ def temporary_beside(path: str | os.PathLike[str], suffix: str = "") -> tuple[in
     """Create a new hidden file beside ``path`` (``.NAME.XXXX.tmp<suffix>``): its descriptor and its path.
 
     The name is unique to this call (``mkstemp``), so two processes writing the same file never share a temporary
-    file; the file gets the permissions a plain ``open`` would give it.
+    file; the file gets the permissions a plain ``open`` would give it. If anything fails, or an interrupt is acted
+    on, before the descriptor and path are returned, the file is removed again; a caller removes it from then on,
+    so it opens its ``try`` right after this call, before any other call.
     """
     final = Path(path)
     fd, tmp_name = tempfile.mkstemp(prefix=f".{final.name}.", suffix=f".tmp{suffix}", dir=final.parent)
     try:
         os.fchmod(fd, 0o666 & ~_UMASK)  # mkstemp makes 0600
-    except OSError:
+        return fd, Path(tmp_name)
+    except BaseException:  # an error, or an interrupt acted on here: the caller never gets the file to remove
         os.close(fd)
         os.unlink(tmp_name)
         raise
-    return fd, Path(tmp_name)
 
 
 @contextlib.contextmanager
@@ -80,8 +82,8 @@ def atomic_path(path: str | os.PathLike[str], suffix: str = "") -> Iterator[Path
     """
     final = Path(path)
     fd, tmp = temporary_beside(final, suffix)
-    os.close(fd)
-    try:
+    try:  # from the first call on: an interrupt acted on in os.close leaves no file either
+        os.close(fd)
         yield tmp
         os.replace(tmp, final)
     finally:

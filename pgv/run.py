@@ -91,8 +91,10 @@ def _claim_run_dir(run_dir: Path, force: bool) -> None:
         for folder in (run_dir, run_dir / "figures"):  # what a writer killed outright left behind
             remove_debris(folder)
         fd, probe = temporary_beside(run_dir / ".pgv-write-test")
-        os.close(fd)
-        probe.unlink()
+        try:  # from the first call on (pgv.atomic.temporary_beside)
+            os.close(fd)
+        finally:
+            probe.unlink()
     except OSError as exc:
         raise InputError(f"cannot write to output folder {run_dir}: {exc.strerror or exc}") from None
 

@@ -534,8 +534,8 @@ def _render(fig: Figure, path: Path, fmt: str) -> Path:
     """
     metadata = {"Date": None} if fmt == "svg" else None
     fd, tmp = temporary_beside(path, f".{fmt}")
-    os.close(fd)
-    try:
+    try:  # from the first call on (pgv.atomic.temporary_beside)
+        os.close(fd)
         fig.savefig(tmp, format=fmt, dpi=_DPI, metadata=metadata)
     except BaseException:
         tmp.unlink(missing_ok=True)

@@ -304,7 +304,7 @@ class SegmentTables:
         try:
             for schema in SCHEMAS:
                 fd, tmp = temporary_beside(self.directory / schema.file_name)
-                self._tmp[schema.file_name] = tmp
+                self._tmp[schema.file_name] = tmp  # recorded before any other call: abort removes it
                 fh = open(fd, "w", encoding="utf-8", newline="")
                 self._files[schema.file_name] = fh
                 writer = csv.writer(fh, lineterminator="\r\n")

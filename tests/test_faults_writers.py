@@ -220,3 +220,33 @@ def test_plot_is_refused_while_a_run_folder_is_written(tmp_path):
     assert result.exit_code == 1
     assert "is being written by another pgv process" in result.stderr
     assert not (run / "figures").exists()
+
+
+def test_a_temporary_file_is_removed_when_an_interrupt_lands_as_it_is_made(tmp_path, monkeypatch):
+    """An interrupt (SIGINT, SIGTERM: KeyboardInterrupt) acted on inside temporary_beside after its mkstemp, or in
+    atomic_path's first call after it, leaves no hidden temporary file (the user's folder of a simulated dive is
+    not cleaned by a later run)."""
+    import pgv.atomic as atomic
+
+    def interrupted(*args):
+        raise KeyboardInterrupt
+
+    with monkeypatch.context() as patch:
+        patch.setattr(atomic.os, "fchmod", interrupted)
+        with pytest.raises(KeyboardInterrupt):
+            atomic.temporary_beside(tmp_path / "foas.csv")
+    assert list(tmp_path.iterdir()) == []
+
+    real_close = os.close
+    closed = []
+
+    def close_then_interrupted(fd):
+        real_close(fd)
+        closed.append(fd)
+        raise KeyboardInterrupt
+
+    with monkeypatch.context() as patch:
+        patch.setattr(atomic.os, "close", close_then_interrupted)
+        with pytest.raises(KeyboardInterrupt), atomic.atomic_path(tmp_path / "dive.mp4", ".mp4"):
+            pass
+    assert len(closed) == 1 and list(tmp_path.iterdir()) == []
