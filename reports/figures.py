@@ -620,8 +620,6 @@ def _plot_run(
     except OSError as exc:
         raise InputError(f"{out}: cannot write figures ({exc.strerror or exc})") from None
     finally:
-        for tmp in rendered.values():  # an error or an interruption (SIGINT, SIGTERM) leaves no temporary file
-            tmp.unlink(missing_ok=True)
-        if not done:  # nor one the loop had not recorded yet (a signal acted on between mkstemp and its record):
-            remove_debris(out)  # the figures folder is ours, we hold the run folder
+        if not done:  # an error or an interruption (SIGINT, SIGTERM) leaves no temporary file, not even one the loop
+            remove_debris(out)  # had not recorded yet: the figures folder is ours (we hold the run folder)
     return [path for _, path, _ in todo]
