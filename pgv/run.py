@@ -518,12 +518,12 @@ def _frames_ahead(source: VideoSource, analyzer: Analyzer, *, prefetch: str) -> 
     if prefetch == "thread" or not fork_available() or (prefetch == "auto" and not alone):
         return Prefetcher(in_turn)
     attended = 0
-    threads = {"start": _cpus(), "final": _cpus()}
+    start_threads = final_threads = _cpus()
     probe_decode_s = 0.0  # decoding of the probe frames, when they are decoded again
 
     def produce() -> Iterator[_Ahead]:
-        nonlocal attended, probe_decode_s
-        source.decoder_threads = threads["start"]
+        nonlocal attended, probe_decode_s, final_threads
+        source.decoder_threads = start_threads
         decoded: Iterator[VideoFrame] = source.yuv_frames()
         position, ahead_in_probe = 0, 0
         while (f := next(decoded, None)) is not None:
@@ -534,18 +534,18 @@ def _frames_ahead(source: VideoSource, analyzer: Analyzer, *, prefetch: str) -> 
                 ahead_in_probe += THREAD_PROBE_FROM <= position < THREAD_PROBE_FRAMES
             yield f.index, f.time_s, None, prepared
             position += 1
-            if (position == THREAD_PROBE_FRAMES and threads["start"] > decoder_threads()
+            if (position == THREAD_PROBE_FRAMES and start_threads > decoder_threads()
                     and ahead_in_probe >= THREAD_PROBE_AHEAD):
                 # Decoding is the cheaper side: the same frames again with fewer threads, those sent skipped.
                 decoded.close()  # type: ignore[attr-defined]
                 probe_decode_s = source.decode_s
-                threads["final"] = source.decoder_threads = decoder_threads()
+                final_threads = source.decoder_threads = decoder_threads()
                 decoded = itertools.islice(source.yuv_frames(), THREAD_PROBE_FRAMES, None)
 
     def finish() -> tuple[dict[str, Any], dict[str, float], int, dict[str, int]]:
         counters = source.counters()
         counters["decode_s"] += probe_decode_s
-        return counters, dict(analyzer.timings), attended, dict(threads)
+        return counters, dict(analyzer.timings), attended, {"start": start_threads, "final": final_threads}
 
     frames: ForkPrefetcher[_Ahead] = ForkPrefetcher(produce, finish=finish)
     return frames
