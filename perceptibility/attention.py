@@ -37,6 +37,7 @@ import cv2
 import numpy as np
 from numpy.typing import DTypeLike, NDArray
 
+from pgv.perceptibility import kernels
 from pgv.perceptibility.colour import bgr_to_lab, check_bgr_image, stretch_lab
 from pgv.perceptibility.params import AttentionParams
 
@@ -215,9 +216,14 @@ def _normalization_factors(stack: NDArray[np.float32], h: int, *, peak_threshold
 
     1 for a map with no other local maximum above the threshold, or with no positive value (left unchanged).
     """
-    n, _, w = stack.shape
+    n, rows, w = stack.shape
     if n == 0:
         return np.ones(0, np.float32)
+    native = kernels.compiled
+    if native is not None:  # the same maxima, counts and sums in one pass (pgv.perceptibility.kernels)
+        found = np.empty((n, 3), np.float64)
+        native.normalization_sums(np.ascontiguousarray(stack, np.float32), n, rows, h, w, float(peak_threshold), found)
+        return _factors(found[:, 0].tolist(), found[:, 1].astype(np.int64).tolist(), found[:, 2].tolist())
     tall = stack.reshape(-1, w)
     is_max = (cv2.dilate(tall, _BEFORE) < tall) & (cv2.dilate(tall, _AFTER) <= tall)
     maps = stack[:, :h]
@@ -225,10 +231,17 @@ def _normalization_factors(stack: NDArray[np.float32], h: int, *, peak_threshold
     is_max = is_max.reshape(stack.shape)[:, :h] & (maps > (peak_threshold * peak)[:, None, None])
     count = is_max.sum(axis=(1, 2)).tolist()
     total = np.where(is_max, maps, 0.0).sum(axis=(1, 2), dtype=np.float64).tolist()
-    # (1 − m̄ / M)² of each map in Python floats: on these few values, the same IEEE double operations as numpy's
-    # (the integer count converted exactly, the square a product), without a dozen tiny array calls.
+    return _factors(peak.tolist(), count, total)
+
+
+def _factors(peak: list[float], count: list[int], total: list[float]) -> NDArray[np.float32]:
+    """``(1 − m̄ / M)²`` of each map from its maximum M, its local maxima's count and sum (M counted among them).
+
+    In Python floats: on these few values, the same IEEE double operations as numpy's (the integer count converted
+    exactly, the square a product), without a dozen tiny array calls.
+    """
     factors = []
-    for top, c, t in zip(peak.tolist(), count, total, strict=True):
+    for top, c, t in zip(peak, count, total, strict=True):
         f = 1.0 - (t - top) / (c - 1) / top if top > 0.0 and c > 1 else 1.0
         factors.append(f * f)
     return np.array(factors, np.float32)

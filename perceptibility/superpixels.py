@@ -33,6 +33,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from pgv.perceptibility import kernels
 from pgv.perceptibility.attention import _scratch, downsample, lab_for_attention, processing_size, saliency_from_lab
 from pgv.perceptibility.colour import check_bgr_image
 from pgv.perceptibility.params import AttentionParams, SuperpixelParams
@@ -447,7 +448,43 @@ def _local_kmeans(
     n_iter: int,
     want_labels: bool = False,
 ) -> tuple[NDArray[np.float64], NDArray[np.intp] | None]:
-    """SLIC's local k-means, vectorized over pixel blocks (module docstring, :class:`_Blocks`).
+    """SLIC's local k-means (module docstring): compiled where it was built, else :func:`_local_kmeans_numpy`.
+
+    Parameters, returns and errors as :func:`_local_kmeans_numpy`; :mod:`pgv.perceptibility.kernels` says which
+    runs. The compiled loop measures distances in double precision and skips missing and empty seeds, so a pixel
+    within round-off of two seeds may choose otherwise, and a pixel whose 4 seeds are all empty stays in its own
+    cell (the numpy version then counts it in all 4).
+    """
+    native = kernels.compiled
+    if native is None:
+        return _local_kmeans_numpy(
+            lab, saliency, step=step, compactness=compactness, n_iter=n_iter, want_labels=want_labels
+        )
+    h, w = lab.shape[:2]
+    if step < 1 or h % step or w % step or h < step or w < step:
+        raise ValueError(f"image sides {w}x{h} must be positive multiples of step={step}")
+    if not compactness > 0 or n_iter < 0:
+        raise ValueError(f"need compactness > 0 and n_iter >= 0, got {compactness!r}, {n_iter!r}")
+    sums = np.empty(((h // step) * (w // step), _N_VALUES), np.float64)
+    labels = np.empty((h, w), np.int64) if want_labels else None
+    work = _scratch("superpixels.compiled", (11, h, w))  # the loop's work array, kept from frame to frame
+    native.local_kmeans(
+        np.ascontiguousarray(lab, np.float32), np.ascontiguousarray(saliency, np.float32),
+        h, w, step, float(compactness), int(n_iter), sums, labels, work,
+    )
+    return sums, None if labels is None else labels.astype(np.intp, copy=False)
+
+
+def _local_kmeans_numpy(
+    lab: NDArray[np.float32],
+    saliency: NDArray[np.float32],
+    *,
+    step: int,
+    compactness: float,
+    n_iter: int,
+    want_labels: bool = False,
+) -> tuple[NDArray[np.float64], NDArray[np.intp] | None]:
+    """SLIC's local k-means, vectorized over pixel blocks (module docstring, :class:`_Blocks`): the reference.
 
     Distances ``|Δcolour|² + (compactness / step)² |Δxy|²`` from each pixel to the 4 seeds around it are one
     batched matrix product; memberships and per-superpixel sums are another. Arrays are kept channel-planar,

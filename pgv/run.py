@@ -29,6 +29,7 @@ from pgv._version import __version__
 from pgv.atomic import remove_debris, temporary_beside
 from pgv.errors import InputError, Interrupted, PgvError, UsageError
 from pgv.lock import hold_folder
+from pgv.perceptibility import kernels
 from pgv.perceptibility.camera import Camera
 from pgv.perceptibility.mask import MaskSchedule
 from pgv.perceptibility.params import AnalysisParams
@@ -59,6 +60,11 @@ __all__ = ["RunResult", "analyze_video", "camera_for", "default_run_dir"]
 
 #: Folder that ``pgv analyze`` writes into when ``--out`` is not given: ``pgv-runs/<video stem>/``.
 DEFAULT_RUNS_ROOT = Path("pgv-runs")
+
+# PGV_KERNELS=numpy: every analysis of this process (and of the processes it starts) runs the numpy implementations
+# of the compiled loops (pgv.perceptibility.kernels); any other value, or none, the compiled ones where they were built.
+if os.environ.get(kernels.KERNELS_VARIABLE, "").strip().lower() == "numpy":
+    kernels.select("numpy")
 
 
 def default_run_dir(video: Path) -> Path:
@@ -365,6 +371,7 @@ def _analyze(
             "parameters": params.to_dict(),
             "segments": _segments_record(schedule, {}, params),
             "outputs": {"tables": [s.file_name for s in SCHEMAS], "overlay": overlay},
+            "kernels": kernels.implementation(),
         }, schedule, params)
     except OSError as exc:
         raise InputError(f"cannot read video {video}: {exc.strerror or exc}") from None

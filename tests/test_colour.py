@@ -102,8 +102,16 @@ def test_stretch_is_bit_identical_to_its_first_formulation(shape):
         assert out.tobytes() == _stretch_as_first_written(lab, low, high, floor).tobytes()
 
 
-def test_lab_is_bit_identical_to_its_first_formulation():
-    image = np.random.default_rng(5).integers(0, 256, (72, 128, 3), dtype=np.uint8)
-    lms = cv2.transform(image.astype(np.float32), _BGR_TO_LMS)
-    np.log10(lms + 1.0, out=lms)
-    assert bgr_to_lab(image).tobytes() == cv2.transform(lms, _LMS_TO_LAB).tobytes()
+def test_lab_matches_the_float64_formula_within_float32_round_off():
+    # Every colour of an 8-bit image (a random 72 x 128 one and the 256 greys) against Eqs. 4-6 in float64 with
+    # numpy's log10: OpenCV's natural logarithm, scaled, is as close as float32 arithmetic allows.
+    rng = np.random.default_rng(5)
+    image = rng.integers(0, 256, (72, 128, 3), dtype=np.uint8)
+    greys = np.repeat(np.arange(256, dtype=np.uint8)[None, :, None], 3, axis=2)
+    for img in (image, greys):
+        lms = img.astype(np.float64) @ _BGR_TO_LMS.astype(np.float64).T
+        expected = np.log10(lms + 1.0) @ _LMS_TO_LAB.astype(np.float64).T
+        np.testing.assert_allclose(bgr_to_lab(img), expected, rtol=0, atol=2e-6)
+    # Greys keep α = β = 0 to round-off, and black is exactly (0, 0, 0).
+    assert np.abs(bgr_to_lab(greys)[..., 1:]).max() < 1e-6
+    assert not bgr_to_lab(np.zeros((1, 1, 3), np.uint8)).any()

@@ -10,7 +10,14 @@ import pytest
 
 from pgv.perceptibility.attention import downsample, lab_for_attention
 from pgv.perceptibility.params import AttentionParams, SuperpixelParams
-from pgv.perceptibility.superpixels import _blocks, _local_kmeans, _sums, _to_blocks, find_candidates, slic_labels
+from pgv.perceptibility.superpixels import (
+    _blocks,
+    _local_kmeans_numpy,
+    _sums,
+    _to_blocks,
+    find_candidates,
+    slic_labels,
+)
 
 WATER = np.array([150.0, 135.0, 70.0])  # BGR
 WARM = np.array([60.0, 110.0, 230.0])
@@ -145,11 +152,12 @@ def _kmeans_as_first_written(lab, saliency, step, compactness, n_iter):
     ("shape", "step", "n_iter"), [((72, 128), 8, 2), ((96, 128), 8, 3), ((8, 8), 8, 1), ((30, 5), 5, 0)]
 )
 def test_local_kmeans_is_bit_identical_to_its_first_formulation(shape, step, n_iter):
+    # The numpy implementation (the reference of the compiled one, tests/test_kernels.py).
     rng = np.random.default_rng(9)
     lab = rng.normal(0.0, 0.5, (*shape, 3)).astype(np.float32)
     lab[: shape[0] // 2, : shape[1] // 3] = (0.3, -0.2, 0.1)  # ties between equidistant centres
     saliency = rng.random(shape, dtype=np.float32)
-    sums, _ = _local_kmeans(lab, saliency, step=step, compactness=0.4, n_iter=n_iter)
+    sums, _ = _local_kmeans_numpy(lab, saliency, step=step, compactness=0.4, n_iter=n_iter)
     assert sums.tobytes() == _kmeans_as_first_written(lab, saliency, step, 0.4, n_iter).tobytes()
 
 

@@ -1,0 +1,72 @@
+"""Which implementation runs the two per-frame loops of attention and superpixels: compiled, or numpy (design §12).
+
+The superpixels' local k-means (:func:`pgv.perceptibility.superpixels._local_kmeans`) and the local maxima of
+Itti's normalization operator (:func:`pgv.perceptibility.attention._normalization_factors`) each have two
+implementations of one algorithm:
+
+* **compiled** — ``pgv.perceptibility._kernels``, a C extension built when pgv is installed
+  (``perceptibility/_kernels.c``): one pass over the processing image per iteration, in double precision;
+* **numpy** — the vectorized reference, kept in the modules above, which the tests hold the compiled one to
+  (``tests/test_kernels.py``): the same maxima, counts and factors; the same superpixel sums except where a pixel
+  is within round-off of two seeds.
+
+The compiled one is used when it was built. The numpy one is used when it was not (an installation without a C
+compiler; the build of the extension is optional), after :func:`select` ``("numpy")``, and in every pgv command
+run with the environment variable ``PGV_KERNELS=numpy``. ``run.json`` records which ran (``"kernels"``).
+"""
+
+from __future__ import annotations
+
+from types import ModuleType
+
+__all__ = ["IMPLEMENTATIONS", "KERNELS_VARIABLE", "compiled", "implementation", "select"]
+
+#: The environment variable that, set to ``numpy`` when pgv starts, makes it use the numpy implementations (read by
+#: :mod:`pgv.run`, since the method itself reads no environment).
+KERNELS_VARIABLE = "PGV_KERNELS"
+
+#: The names :func:`select` takes.
+IMPLEMENTATIONS = ("compiled", "numpy")
+
+# The version the Python side expects of the extension: an extension built from an older source is not used.
+_VERSION = 1
+
+
+def _load() -> ModuleType | None:
+    try:
+        from pgv.perceptibility import _kernels
+    except ImportError:
+        return None
+    return _kernels if getattr(_kernels, "VERSION", None) == _VERSION else None
+
+
+_BUILT = _load()
+
+#: The compiled module, or None when the numpy implementations run (module docstring).
+compiled: ModuleType | None = _BUILT
+
+
+def select(name: str) -> str:
+    """Use the ``"compiled"`` (where it was built) or the ``"numpy"`` implementations in this process.
+
+    Returns
+    -------
+    str
+        The implementation now in use (:func:`implementation`): ``"numpy"`` when the compiled one was asked for but
+        not built.
+
+    Raises
+    ------
+    ValueError
+        If ``name`` is neither.
+    """
+    global compiled
+    if name not in IMPLEMENTATIONS:
+        raise ValueError(f"kernels must be one of {', '.join(IMPLEMENTATIONS)}, got {name!r}")
+    compiled = _BUILT if name == "compiled" else None
+    return implementation()
+
+
+def implementation() -> str:
+    """``"compiled"`` or ``"numpy"``: which implementation the analysis uses in this process."""
+    return "numpy" if compiled is None else "compiled"

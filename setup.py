@@ -1,0 +1,21 @@
+"""The one compiled part of pgv, for setuptools: everything else is declared in pyproject.toml.
+
+``pgv.perceptibility._kernels`` holds the compiled per-frame loops of attention and superpixels
+(:mod:`pgv.perceptibility.kernels`). Its build is optional: where it fails (no C compiler), the installation goes
+on and pgv runs the numpy implementations of the same loops.
+"""
+
+import sys
+
+from setuptools import Extension, setup
+
+# GCC and Clang: let the compiler vectorize the float32 sums of each pixel block (it may then add them in another
+# order, which is all these flags allow: no finite-math or reciprocal approximations; infinities and NaN keep
+# their meaning).
+FLAGS = [] if sys.platform == "win32" else [
+    "-O3", "-fno-math-errno", "-fno-trapping-math", "-fassociative-math", "-fno-signed-zeros",
+]
+
+setup(ext_modules=[
+    Extension("pgv.perceptibility._kernels", ["perceptibility/_kernels.c"], extra_compile_args=FLAGS, optional=True),
+])

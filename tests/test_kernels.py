@@ -1,0 +1,211 @@
+"""The compiled loops (pgv.perceptibility._kernels) against their numpy references (pgv.perceptibility.kernels)."""
+
+import os
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pgv.perceptibility import kernels
+from pgv.perceptibility.attention import _map_stack, _normalization_factors, lab_for_attention
+from pgv.perceptibility.params import AttentionParams
+from pgv.perceptibility.superpixels import _local_kmeans, _local_kmeans_numpy, find_candidates, mask_image
+
+SAMPLE = Path(__file__).resolve().parents[1] / "sample_data" / "reef_approach.mp4"
+
+
+@pytest.fixture
+def numpy_only(monkeypatch):
+    """Run the numpy implementations in this test."""
+    monkeypatch.setattr(kernels, "compiled", None)
+
+
+def test_the_installed_package_has_its_compiled_loops():
+    # make test builds the extension; an installation that could not would run on numpy (and say so in run.json).
+    if os.environ.get(kernels.KERNELS_VARIABLE, "").lower() == "numpy":
+        pytest.skip("PGV_KERNELS=numpy")
+    assert kernels.compiled is not None and kernels.implementation() == "compiled"
+
+
+def test_pgv_kernels_numpy_selects_the_numpy_implementations():
+    code = "import pgv.run; from pgv.perceptibility import kernels; print(kernels.implementation())"
+    env = {**os.environ, kernels.KERNELS_VARIABLE: "numpy"}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "numpy"
+
+
+def _both_kmeans(lab, saliency, **kw):
+    compiled = _local_kmeans(lab, saliency, **kw)
+    reference = _local_kmeans_numpy(lab, saliency, **kw)
+    return compiled, reference
+
+
+@pytest.mark.parametrize(("shape", "step", "n_iter"), [((72, 128), 8, 2), ((96, 128), 8, 3), ((8, 8), 8, 1),
+                                                       ((30, 5), 5, 0), ((63, 112), 7, 2), ((40, 40), 20, 4)])
+def test_kmeans_sums_match_the_numpy_version(shape, step, n_iter):
+    # Random colours: no pixel is within round-off of two seeds, so every membership is the same and the sums
+    # agree to float32 round-off (the counts exactly).
+    rng = np.random.default_rng(shape[0] * 31 + step)
+    lab = rng.normal(0.0, 0.5, (*shape, 3)).astype(np.float32)
+    saliency = rng.random(shape, dtype=np.float32)
+    (sums, labels), (ref_sums, ref_labels) = _both_kmeans(lab, saliency, step=step, compactness=0.4, n_iter=n_iter,
+                                                          want_labels=True)
+    assert sums.shape == ref_sums.shape == ((shape[0] // step) * (shape[1] // step), 7)
+    np.testing.assert_array_equal(sums[:, 2], ref_sums[:, 2])
+    np.testing.assert_allclose(sums, ref_sums, rtol=1e-5, atol=1e-4)
+    np.testing.assert_array_equal(labels, ref_labels)
+    assert labels.dtype == ref_labels.dtype == np.intp
+
+
+def test_kmeans_counts_a_pixel_equidistant_from_two_seeds_in_both():
+    # Two flat halves: the column between them is at exactly the same distance from the seeds either side (the
+    # distances are exact in float32 for these values), so both implementations count it in both.
+    lab = np.zeros((16, 32, 3), np.float32)
+    lab[:, 16:] = 0.5
+    saliency = np.ones((16, 32), np.float32)
+    (sums, labels), (ref_sums, ref_labels) = _both_kmeans(lab, saliency, step=8, compactness=0.4, n_iter=2,
+                                                          want_labels=True)
+    np.testing.assert_array_equal(sums, ref_sums)
+    np.testing.assert_array_equal(labels, ref_labels)
+    assert sums[:, 2].sum() >= lab.shape[0] * lab.shape[1]
+
+
+def test_kmeans_on_real_mask_images_agrees_with_the_numpy_version():
+    # Every 10th frame of the bundled sample, as the analysis sees it: the same superpixel of almost every pixel
+    # (measured: >= 99.97% of the pixels of each frame, the rest within round-off of two seeds) and the same
+    # candidates.
+    from pgv.video.source import VideoSource
+
+    params = AttentionParams()
+    agreement = []
+    for frame in list(VideoSource(SAMPLE).yuv_frames())[::10]:
+        mask = mask_image(frame.image, attention_params=params)
+        lab = lab_for_attention(mask.bgr, params=params)
+        saliency = np.random.default_rng(frame.index).random(lab.shape[:2], dtype=np.float32)
+        (sums, labels), (ref_sums, ref_labels) = _both_kmeans(lab, saliency, step=mask.step, compactness=0.4,
+                                                              n_iter=2, want_labels=True)
+        agreement.append((labels == ref_labels).mean())
+        assert np.abs(sums[:, 2] - ref_sums[:, 2]).sum() <= 0.002 * lab.shape[0] * lab.shape[1]
+    assert len(agreement) >= 10 and min(agreement) >= 0.998 and np.mean(agreement) >= 0.9995
+
+
+def test_candidates_are_those_of_the_numpy_version(monkeypatch):
+    # A pixel that chooses another seed moves its two superpixels' centroids by a fraction of a pixel and can swap
+    # two candidates of almost equal saliency in the ranking: nearly all candidates are the same (measured: 280 of
+    # 286 on these 8 frames), every one within 1 px of one of the other's, and the most relevant point is kept.
+    from pgv.video.source import VideoSource
+
+    frames = list(VideoSource(SAMPLE).yuv_frames())[5::40]
+    compiled = [find_candidates(f.image.to_bgr()) for f in frames]
+    monkeypatch.setattr(kernels, "compiled", None)
+    reference = [find_candidates(f.image.to_bgr()) for f in frames]
+    same = total = 0
+    for got, want in zip(compiled, reference, strict=True):
+        assert abs(len(got) - len(want)) <= 1
+        distance = np.linalg.norm(got.xy[:, None, :] - want.xy[None, :, :], axis=2).min(axis=1)
+        assert distance.max() < 1.0
+        same += int((distance < 1e-6).sum())
+        total += len(got)
+        np.testing.assert_allclose(got.most_relevant, want.most_relevant, atol=0.5)
+        np.testing.assert_allclose(got.saliency_map, want.saliency_map, atol=1e-6)
+    assert total > 200 and same >= 0.95 * total
+
+
+@pytest.mark.parametrize("threshold", [0.0, 0.1, 0.5, 1.0])
+def test_normalization_factors_are_those_of_the_numpy_version_bit_for_bit(threshold, monkeypatch):
+    # Plateaus, ties between neighbours, all-zero maps, maps of one row or one column, one pixel.
+    rng = np.random.default_rng(int(threshold * 10))
+    cases = []
+    for trial in range(60):
+        n, h, w = int(rng.integers(1, 20)), int(rng.integers(1, 25)), int(rng.integers(1, 40))
+        stack = _map_stack(n, h, w)
+        values = rng.random((n, h, w)).astype(np.float32)
+        if trial % 3 == 0:
+            values = np.round(values * 4) / 4
+        if trial % 5 == 0:
+            values[0] = 0.0
+        stack[:, :h] = values
+        cases.append((stack, h))
+    got = [_normalization_factors(s, h, peak_threshold=threshold) for s, h in cases]
+    monkeypatch.setattr(kernels, "compiled", None)
+    for (stack, h), factors in zip(cases, got, strict=True):
+        assert factors.tobytes() == _normalization_factors(stack, h, peak_threshold=threshold).tobytes()
+
+
+def test_threshold_compares_as_the_numpy_version_at_the_boundary(monkeypatch):
+    # A local maximum exactly at, one float32 step above, and just below threshold x peak in double precision.
+    peak = np.float32(0.7)
+    limit = 0.3 * float(peak)
+    at = np.float32(limit)
+    above, below = np.nextafter(at, np.float32(1)), np.nextafter(at, np.float32(0))
+    stack = _map_stack(3, 5, 5)
+    for k, v in enumerate((at, above, below)):
+        stack[k, :5] = 0.0
+        stack[k, 0, 0] = peak
+        stack[k, 3, 3] = v
+    got = _normalization_factors(stack, 5, peak_threshold=0.3)
+    monkeypatch.setattr(kernels, "compiled", None)
+    assert got.tobytes() == _normalization_factors(stack, 5, peak_threshold=0.3).tobytes()
+    assert got[1] < 1.0 and got[2] == 1.0  # the maximum above the threshold counts, the one below does not
+
+
+def test_compiled_loops_refuse_bad_sizes():
+    native = kernels.compiled
+    if native is None:
+        pytest.skip("no compiled loops in this installation")
+    lab = np.zeros((16, 16, 3), np.float32)
+    saliency = np.zeros((16, 16), np.float32)
+    sums = np.empty((4, 7))
+    work = np.empty((11, 16, 16), np.float32)
+    with pytest.raises(ValueError, match="sums"):
+        native.local_kmeans(lab, saliency, 16, 16, 8, 0.4, 2, np.empty((3, 7)), None, work)
+    with pytest.raises(ValueError, match="work"):
+        native.local_kmeans(lab, saliency, 16, 16, 8, 0.4, 2, sums, None, work[:5])
+    with pytest.raises(ValueError, match="bad sizes"):
+        native.local_kmeans(lab, saliency, 16, 16, 5, 0.4, 2, sums, None, work)
+    with pytest.raises(ValueError, match="maps"):
+        native.normalization_sums(np.zeros((2, 5, 5), np.float32), 2, 6, 5, 5, 0.1, np.empty((2, 3)))
+    with pytest.raises(TypeError):
+        native.normalization_sums(np.zeros((2, 5, 5), np.float32), 2, 5, 5, 5, 0.1, np.empty((2, 3)).tobytes())
+    with pytest.raises(ValueError, match="multiples"):
+        _local_kmeans(np.zeros((15, 16, 3), np.float32), np.zeros((15, 16), np.float32), step=8, compactness=0.4,
+                      n_iter=1)
+
+
+def test_threads_share_no_work_array():
+    # The loops release the GIL and write into the calling thread's work arrays: 4 threads at once give what
+    # one thread gives.
+    rng = np.random.default_rng(3)
+    images = [(rng.normal(0, 0.5, (72, 128, 3)).astype(np.float32), rng.random((72, 128), dtype=np.float32))
+              for _ in range(8)]
+    alone = [_local_kmeans(lab, sal, step=8, compactness=0.4, n_iter=2)[0] for lab, sal in images]
+    with ThreadPoolExecutor(4) as pool:
+        together = list(pool.map(lambda a: _local_kmeans(*a, step=8, compactness=0.4, n_iter=2)[0], images * 4))
+    for k, sums in enumerate(together):
+        np.testing.assert_array_equal(sums, alone[k % len(images)])
+
+
+def test_select_switches_and_refuses_unknown_names():
+    before = kernels.implementation()
+    try:
+        assert kernels.select("numpy") == "numpy" and kernels.compiled is None
+        assert kernels.select("compiled") == ("compiled" if kernels._BUILT is not None else "numpy")
+        with pytest.raises(ValueError, match="kernels must be one of compiled, numpy"):
+            kernels.select("fast")
+    finally:
+        kernels.select(before)
+
+
+def test_run_json_records_the_implementation(tmp_path, monkeypatch):
+    import json
+
+    from pgv.perceptibility.params import AnalysisParams
+    from pgv.run import analyze_video
+
+    for name in ("numpy", "compiled"):
+        monkeypatch.setattr(kernels, "compiled", None if name == "numpy" else kernels._BUILT)
+        analyze_video(SAMPLE, tmp_path / name, AnalysisParams(stride=10), prefetch="thread")
+        assert json.loads((tmp_path / name / "run.json").read_text())["kernels"] == kernels.implementation()
