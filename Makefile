@@ -41,4 +41,4 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_perceptibility.py
 
 clean:
-	rm -rf $(VENV) pgv-runs .pytest_cache
+	rm -rf $(VENV) pgv-runs .pytest_cache build perceptibility/_kernels.*.so

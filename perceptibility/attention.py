@@ -276,6 +276,18 @@ def saliency_from_lab(lab: NDArray[np.float32], *, params: AttentionParams) -> N
         for delta in params.surround_deltas
         if c + delta - params.base_level <= top  # else the image is too small for this surround
     ]
+    weights = _channel_weights(params.weight_intensity, params.weight_yellow_blue, params.weight_red_cyan)
+    native = kernels.compiled
+    if native is not None and all(pyramid[c].shape[0] >= sum_h and pyramid[c].shape[1] >= sum_w for c, _ in pairs):
+        # Steps 4-6 up to the sum level in one compiled pass (pgv.perceptibility.kernels): the same maps, the
+        # resizes to float32 round-off of OpenCV's.
+        summed = np.empty((sum_h, sum_w), np.float32)
+        native.centre_surround(
+            [np.ascontiguousarray(level) for level in pyramid], [n for level in pyramid for n in level.shape[:2]],
+            [level for pair in pairs for level in pair], sum_h, sum_w, float(params.peak_threshold),
+            tuple(weights.ravel().tolist()), summed,
+        )
+        return _rescaled(cv2.resize(summed, (w, h), interpolation=cv2.INTER_LINEAR).reshape(h, w))
     # Every feature map, area-averaged down to the sum level where N(·) runs (as in Walther & Koch's
     # SaliencyToolbox: a small peak keeps its energy instead of falling between bilinear samples), in one stack.
     features = _map_stack(len(pairs), sum_h, sum_w, 3)
@@ -298,9 +310,13 @@ def saliency_from_lab(lab: NDArray[np.float32], *, params: AttentionParams) -> N
     # (zero map, t_l, t_α, t_β) adds exactly so (a work array of this thread keeps the zero map).
     terms = _scratch("attention.terms", (4, sum_h, sum_w), init=_zero_first)
     np.multiply(conspicuity[:, :sum_h], factors[:, None, None], out=terms[1:])
-    weights = _channel_weights(params.weight_intensity, params.weight_yellow_blue, params.weight_red_cyan)
     np.multiply(terms[1:], weights, out=terms[1:])
-    saliency = cv2.resize(terms.sum(axis=0), (w, h), interpolation=cv2.INTER_LINEAR).reshape(h, w)
+    return _rescaled(cv2.resize(terms.sum(axis=0), (w, h), interpolation=cv2.INTER_LINEAR).reshape(h, w))
+
+
+def _rescaled(saliency: NDArray[np.float32]) -> NDArray[np.float32]:
+    """The saliency map (step 6) rescaled to [0, 1] in place, or all zeros when it has no contrast."""
+    h, w = saliency.shape
     peak = float(saliency.max())
     if peak <= _NO_CONTRAST:
         return np.zeros((h, w), np.float32)

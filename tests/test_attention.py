@@ -6,6 +6,7 @@ import cv2
 import numpy as np
 import pytest
 
+from pgv.perceptibility import kernels
 from pgv.perceptibility.attention import (
     _AFTER,
     _BEFORE,
@@ -219,7 +220,9 @@ def test_normalization_factors_are_bit_identical_to_their_array_formulation(thre
         ((3, 200), AttentionParams(base_level=0, centre_levels=(1, 2), sum_level=1)),
     ],
 )
-def test_saliency_is_bit_identical_to_its_first_formulation(shape, params):
+def test_saliency_is_bit_identical_to_its_first_formulation(shape, params, monkeypatch):
+    # The numpy implementation (the reference of the compiled one, tests/test_kernels.py).
+    monkeypatch.setattr(kernels, "compiled", None)
     image = _u8(_disc(_water(shape, seed=7), (shape[1] // 3, shape[0] // 2), max(1, shape[0] // 10), WARM))
     lab = lab_for_attention(image, params=params)
     assert saliency_from_lab(lab, params=params).tobytes() == _saliency_as_first_written(lab, params).tobytes()

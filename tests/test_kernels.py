@@ -209,3 +209,87 @@ def test_run_json_records_the_implementation(tmp_path, monkeypatch):
         monkeypatch.setattr(kernels, "compiled", None if name == "numpy" else kernels._BUILT)
         analyze_video(SAMPLE, tmp_path / name, AnalysisParams(stride=10), prefetch="thread")
         assert json.loads((tmp_path / name / "run.json").read_text())["kernels"] == kernels.implementation()
+
+
+@pytest.mark.parametrize("shape", [(72, 128), (96, 128), (63, 126), (128, 56), (9, 16), (40, 40), (1, 3)])
+def test_saliency_matches_the_numpy_and_opencv_version(shape, monkeypatch):
+    # Steps 4-6 compiled against cv2.resize / absdiff and the numpy sums: OpenCV's bilinear and area resampling
+    # (integer and fractional factors: 63 x 126 averages 3.94 x 3.94 pixels) to float32 round-off, and so the map.
+    from pgv.perceptibility.attention import saliency_from_lab
+
+    rng = np.random.default_rng(shape[0] + shape[1])
+    lab = rng.normal(0.0, 0.5, (*shape, 3)).astype(np.float32)
+    lab[shape[0] // 3 : shape[0] // 2, shape[1] // 4 : shape[1] // 3] += 2.0  # one salient patch
+    params = AttentionParams()
+    got = saliency_from_lab(lab, params=params)
+    monkeypatch.setattr(kernels, "compiled", None)
+    want = saliency_from_lab(lab, params=params)
+    assert got.shape == want.shape and got.dtype == want.dtype == np.float32
+    np.testing.assert_allclose(got, want, rtol=0, atol=2e-6)
+
+
+def test_saliency_of_real_mask_images_matches_and_flat_images_stay_zero(monkeypatch):
+    from pgv.perceptibility.attention import saliency_from_lab
+    from pgv.video.source import VideoSource
+
+    params = AttentionParams()
+    labs = [lab_for_attention(mask_image(f.image, attention_params=params).bgr, params=params)
+            for f in list(VideoSource(SAMPLE).yuv_frames())[::12]]
+    labs.append(np.zeros((72, 128, 3), np.float32))
+    got = [saliency_from_lab(lab, params=params) for lab in labs]
+    monkeypatch.setattr(kernels, "compiled", None)
+    for lab, saliency in zip(labs, got, strict=True):
+        np.testing.assert_allclose(saliency, saliency_from_lab(lab, params=params), rtol=0, atol=1e-6)
+    assert not got[-1].any()
+
+
+def test_saliency_with_a_centre_below_the_sum_level_uses_the_numpy_path(monkeypatch):
+    # sum_level 3 < centre level 4: that feature map is enlarged to the sum level, which the compiled pass does not
+    # do; the numpy path runs and gives the same map.
+    from pgv.perceptibility.attention import saliency_from_lab
+
+    params = AttentionParams(sum_level=3)
+    lab = np.random.default_rng(2).normal(0.0, 0.5, (72, 128, 3)).astype(np.float32)
+    got = saliency_from_lab(lab, params=params)
+    monkeypatch.setattr(kernels, "compiled", None)
+    np.testing.assert_array_equal(got, saliency_from_lab(lab, params=params))
+
+
+def test_centre_surround_refuses_bad_arguments():
+    native = kernels.compiled
+    if native is None:
+        pytest.skip("no compiled loops in this installation")
+    level = np.zeros((8, 8, 3), np.float32)
+    out = np.empty((4, 4), np.float32)
+    with pytest.raises(ValueError, match="bad pairs"):
+        native.centre_surround([level, level[:4, :4].copy()], [8, 8, 4, 4], [0, 5], 4, 4, 0.1, (1, 1, 1), out)
+    with pytest.raises(ValueError, match="bad pairs"):  # a centre smaller than the sum level
+        native.centre_surround([level, level[:2, :2].copy()], [8, 8, 2, 2], [1, 0], 4, 4, 0.1, (1, 1, 1), out)
+    with pytest.raises(ValueError, match="levels"):
+        native.centre_surround([level], [8, 9], [0, 0], 4, 4, 0.1, (1, 1, 1), out)
+    with pytest.raises(ValueError, match="out"):
+        native.centre_surround([level], [8, 8], [0, 0], 4, 4, 0.1, (1, 1, 1), out[:2])
+    with pytest.raises(ValueError, match="bad sizes"):  # one image for a list of levels: 8 "levels", 1 shape
+        native.centre_surround(level, [8, 8], [0, 0], 4, 4, 0.1, (1, 1, 1), out)
+    with pytest.raises(TypeError):
+        native.centre_surround([level], 8, [0, 0], 4, 4, 0.1, (1, 1, 1), out)
+
+
+@pytest.mark.parametrize(
+    ("shape", "params"),
+    [
+        ((72, 128), AttentionParams(peak_threshold=0.0, tint_damping=1.0)),
+        ((96, 128), AttentionParams(weight_intensity=-0.0, weight_red_cyan=7.0)),
+        ((9, 9), AttentionParams()),
+        ((1, 1), AttentionParams()),
+        ((3, 200), AttentionParams(base_level=0, centre_levels=(1, 2), sum_level=1)),
+        ((72, 128), AttentionParams(centre_levels=(2,), surround_deltas=(1,))),
+    ],
+)
+def test_saliency_matches_the_numpy_version_for_other_parameters(shape, params, monkeypatch):
+    from pgv.perceptibility.attention import saliency_from_lab
+
+    lab = np.random.default_rng(shape[1]).normal(0.0, 0.5, (*shape, 3)).astype(np.float32)
+    got = saliency_from_lab(lab, params=params)
+    monkeypatch.setattr(kernels, "compiled", None)
+    np.testing.assert_allclose(got, saliency_from_lab(lab, params=params), rtol=0, atol=2e-6)
