@@ -1,20 +1,22 @@
 /*
- * pgv.perceptibility._kernels: the two per-frame loops of the attention and superpixel stages, compiled.
+ * pgv.perceptibility._kernels: three per-frame passes of the attention and superpixel stages, compiled.
  *
- * Both are the algorithms of their numpy reference implementations, which stay in the package and test them
- * (tests/test_kernels.py); pgv.perceptibility.kernels chooses between the two (design section 12):
+ * Each is the algorithm of its numpy (and OpenCV) reference implementation, which stays in the package and tests
+ * it (tests/test_kernels.py); pgv.perceptibility.kernels chooses between the two (design section 12):
  *
- *   local_kmeans         SLIC's local k-means (pgv.perceptibility.superpixels._local_kmeans): each pixel chooses
- *                        among the 2 x 2 grid seeds nearest to it; returns the per-superpixel sums.
+ *   local_kmeans         SLIC's local k-means (pgv.perceptibility.superpixels._local_kmeans_numpy): each pixel
+ *                        chooses among the 2 x 2 grid seeds nearest to it; returns the per-superpixel sums.
  *   normalization_sums   what Itti's N(.) needs of each map (pgv.perceptibility.attention._normalization_factors):
  *                        its maximum, and the count and sum of its local maxima above a threshold.
+ *   centre_surround      steps 4-6 of the saliency map up to the sum level (attention.saliency_from_lab): feature
+ *                        maps, N(.), conspicuity maps, N(.) again, their weighted sum.
  *
- * The numpy versions are batched matrix products and morphology over many small arrays: at the attention
- * resolution (~128 x 72 px) their time is mostly the per-call cost of ~40 numpy and OpenCV calls a frame. Here
- * each is one pass over the image. Arrays come in and go out through the buffer protocol (C-contiguous, checked
- * by the Python wrapper and again here by size), so the module needs numpy neither to build nor to import.
- * Distances and sums are in double precision (the numpy version: float32 products, float64 sums), so a pixel
- * almost exactly equidistant from two seeds may choose otherwise; tests bound how often.
+ * The numpy versions are batched matrix products, morphology and small OpenCV calls: at the attention resolution
+ * (~128 x 72 px) their time is mostly the per-call cost of ~60 numpy and OpenCV calls a frame. Here each is one
+ * pass. Arrays come in and go out through the buffer protocol (C-contiguous, checked by the Python wrapper and
+ * again here by size), so the module needs numpy neither to build nor to import. The arithmetic follows the
+ * numpy versions' (float32 where they are float32, float64 sums); where the order of additions differs, results
+ * differ by round-off, and a pixel within round-off of two seeds may choose otherwise: tests bound how often.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>

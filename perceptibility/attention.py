@@ -19,6 +19,9 @@ Recipe (every constant is a field of :class:`~pgv.perceptibility.params.Attentio
    ``weight_red_cyan``: warm hues are rare and attenuated at depth), rescaled to [0, 1]. A map with no contrast
    at all (a uniform or black frame) is all zeros.
 
+Steps 4–6 up to the sum level run compiled where pgv's C extension was built (:mod:`pgv.perceptibility.kernels`);
+the OpenCV and numpy code below is their reference.
+
 References
 ----------
 Itti, Koch & Niebur, "A model of saliency-based visual attention for rapid scene analysis", IEEE TPAMI 20(11), 1998.

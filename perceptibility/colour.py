@@ -35,8 +35,8 @@ _LMS_TO_LAB = (
     np.diag([1 / np.sqrt(3), 1 / np.sqrt(6), 1 / np.sqrt(2)]) @ np.array([[1, 1, 1], [1, 1, -2], [1, -1, 0]])
 ).astype(np.float32)
 # The same from natural logarithms: log10 x = ln x / ln 10, the division folded into the matrix. OpenCV's float
-# logarithm (cv2.log, vectorized) is ~20x numpy's float32 log10 here and as accurate (both within 2e-7 of the exact
-# log10 of a float32 in 1..256).
+# logarithm (cv2.log, vectorized) takes 13 us on a 128 x 72 x 3 image against 200-300 us for numpy's float32 log10,
+# and is as accurate (both within 2e-7 of the exact log10 of a float32 in 1..256).
 _LN_LMS_TO_LAB = (
     np.diag([1 / np.sqrt(3), 1 / np.sqrt(6), 1 / np.sqrt(2)])
     @ np.array([[1, 1, 1], [1, 1, -2], [1, -1, 0]])

@@ -5,8 +5,9 @@ then SLIC superpixels (Achanta et al. 2012) on the same stretched lαβ image, t
 (mean colour, centroid, mean saliency, area; Maldonado-Ramírez & Torres-Méndez 2016). Candidate points are the
 centroids ranked by mean saliency; the most relevant point is the first (design §4, last item).
 
-SLIC here is pgv's own vectorized implementation, because ``skimage.segmentation.slic`` costs ~0.9 ms per
-iteration on a 160 × 90 image, a large share of the per-frame budget (design §12), and this one ~0.1 ms.
+SLIC here is pgv's own implementation, because ``skimage.segmentation.slic`` costs ~0.9 ms per iteration on a
+160 × 90 image, a large share of the per-frame budget (design §12), and this one ~0.1 ms vectorized in numpy
+(:func:`_local_kmeans_numpy`), ~0.04 ms compiled (:mod:`pgv.perceptibility.kernels`).
 scikit-image's is the reference it is tested against (``tests/test_superpixels.py``: on the bundled sample's 128 × 72
 mask images, pgv's 2 iterations find ~95% of the boundaries of scikit-image's 10, within 1 px, with a label overlap of
 ~0.78, where the seeding grid alone gives ~0.82 and ~0.69). It is the same local k-means in (colour, compactness ·
