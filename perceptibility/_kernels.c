@@ -4,7 +4,7 @@
  * Each is the algorithm of its numpy (and OpenCV) reference implementation, which stays in the package and tests
  * it (tests/test_kernels.py); pgv.perceptibility.kernels chooses between the two (design section 12):
  *
- *   local_kmeans         SLIC's local k-means (pgv.perceptibility.superpixels._local_kmeans_numpy): each pixel
+ *   local_kmeans         SLIC's local k-means (pgv.perceptibility.superpixels._kmeans_numpy): each pixel
  *                        chooses among the 2 x 2 grid seeds nearest to it; returns the per-superpixel sums.
  *   normalization_sums   what Itti's N(.) needs of each map (pgv.perceptibility.attention._normalization_factors):
  *                        its maximum, and the count and sum of its local maxima above a threshold.
@@ -382,6 +382,21 @@ done:
     return result;
 }
 
+/* OpenCV's bilinear sample of output index d along an axis of n source samples at scale n / n': the source
+ * coordinate (d + 0.5) * scale - 0.5 (in float32), returned as its first sample, with the weight of the next one in
+ * *weight; clamped to the axis, with weight 0, before the first sample and from the last on. */
+static Py_ssize_t linear_source(Py_ssize_t d, double scale, Py_ssize_t n, float *weight) {
+    float f = (float)((d + 0.5) * scale - 0.5);
+    Py_ssize_t s = (Py_ssize_t)floorf(f);
+    f -= (float)s;
+    if (s < 0)
+        f = 0.0f, s = 0;
+    if (s >= n - 1)
+        f = 0.0f, s = n - 1;
+    *weight = f;
+    return s;
+}
+
 /* cv2.resize(src, (dw, dh), interpolation=INTER_LINEAR) of a float32 (sh, sw, 3) image, OpenCV's sampling: source
  * coordinate (d + 0.5) * s / d' - 0.5, clamped to the image (weight 0 beyond its last sample); the weights in
  * float32, every source row resampled horizontally first (into `rows`, sh x dw x 3 floats), then each output row
@@ -389,17 +404,8 @@ done:
 static void resize_linear3(const float *src, Py_ssize_t sh, Py_ssize_t sw, float *dst, Py_ssize_t dh, Py_ssize_t dw,
                            Py_ssize_t *xofs, float *xw, float *rows) {
     const double scale_x = (double)sw / (double)dw, scale_y = (double)sh / (double)dh;
-    for (Py_ssize_t dx = 0; dx < dw; dx++) {
-        float fx = (float)((dx + 0.5) * scale_x - 0.5);
-        Py_ssize_t sx = (Py_ssize_t)floorf(fx);
-        fx -= (float)sx;
-        if (sx < 0)
-            fx = 0.0f, sx = 0;
-        if (sx >= sw - 1)
-            fx = 0.0f, sx = sw - 1;
-        xofs[dx] = sx;
-        xw[dx] = fx;
-    }
+    for (Py_ssize_t dx = 0; dx < dw; dx++)
+        xofs[dx] = linear_source(dx, scale_x, sw, &xw[dx]);
     for (Py_ssize_t sy = 0; sy < sh; sy++) {
         const float *row = src + sy * sw * 3;
         float *out = rows + sy * dw * 3;
@@ -412,13 +418,8 @@ static void resize_linear3(const float *src, Py_ssize_t sh, Py_ssize_t sw, float
         }
     }
     for (Py_ssize_t dy = 0; dy < dh; dy++) {
-        float fy = (float)((dy + 0.5) * scale_y - 0.5);
-        Py_ssize_t sy = (Py_ssize_t)floorf(fy);
-        fy -= (float)sy;
-        if (sy < 0)
-            fy = 0.0f, sy = 0;
-        if (sy >= sh - 1)
-            fy = 0.0f, sy = sh - 1;
+        float fy;
+        const Py_ssize_t sy = linear_source(dy, scale_y, sh, &fy);
         const Py_ssize_t sy1 = sy + 1 < sh ? sy + 1 : sy;
         const float *restrict h0 = rows + sy * dw * 3, *restrict h1 = rows + sy1 * dw * 3;
         float *restrict out = dst + dy * dw * 3;

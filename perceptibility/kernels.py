@@ -18,9 +18,11 @@ run with the environment variable ``PGV_KERNELS=numpy``. ``run.json`` records wh
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from types import ModuleType
 
-__all__ = ["IMPLEMENTATIONS", "KERNELS_VARIABLE", "compiled", "implementation", "select"]
+__all__ = ["IMPLEMENTATIONS", "KERNELS_VARIABLE", "compiled", "implementation", "select", "using"]
 
 #: The environment variable that, set to ``numpy`` when pgv starts, makes it use the numpy implementations (read by
 #: :mod:`pgv.run`, since the method itself reads no environment).
@@ -71,3 +73,19 @@ def select(name: str) -> str:
 def implementation() -> str:
     """``"compiled"`` or ``"numpy"``: which implementation the analysis uses in this process."""
     return "numpy" if compiled is None else "compiled"
+
+
+@contextmanager
+def using(name: str) -> Iterator[str]:
+    """:func:`select` ``name`` within the block (for the whole process), and the implementation before it after.
+
+    Yields
+    ------
+    str
+        The implementation in use within the block.
+    """
+    before = implementation()
+    try:
+        yield select(name)
+    finally:
+        select(before)

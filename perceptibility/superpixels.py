@@ -7,7 +7,7 @@ centroids ranked by mean saliency; the most relevant point is the first (design 
 
 SLIC here is pgv's own implementation, because ``skimage.segmentation.slic`` costs ~0.9 ms per iteration on a
 160 × 90 image, a large share of the per-frame budget (design §12), and this one ~0.1 ms vectorized in numpy
-(:func:`_local_kmeans_numpy`), ~0.04 ms compiled (:mod:`pgv.perceptibility.kernels`).
+(:func:`_kmeans_numpy`), ~0.04 ms compiled (:mod:`pgv.perceptibility.kernels`).
 scikit-image's is the reference it is tested against (``tests/test_superpixels.py``: on the bundled sample's 128 × 72
 mask images, pgv's 2 iterations find ~95% of the boundaries of scikit-image's 10, within 1 px, with a label overlap of
 ~0.78, where the seeding grid alone gives ~0.82 and ~0.69). It is the same local k-means in (colour, compactness ·
@@ -449,23 +449,33 @@ def _local_kmeans(
     n_iter: int,
     want_labels: bool = False,
 ) -> tuple[NDArray[np.float64], NDArray[np.intp] | None]:
-    """SLIC's local k-means (module docstring): compiled where it was built, else :func:`_local_kmeans_numpy`.
+    """SLIC's local k-means (module docstring): compiled where it was built, else in numpy (:func:`_kmeans_numpy`).
 
-    Parameters, returns and errors as :func:`_local_kmeans_numpy`; :mod:`pgv.perceptibility.kernels` says which
-    runs. The compiled loop measures distances in double precision and skips missing and empty seeds, so a pixel
-    within round-off of two seeds may choose otherwise, and a pixel whose 4 seeds are all empty stays in its own
-    cell (the numpy version then counts it in all 4).
+    :mod:`pgv.perceptibility.kernels` says which runs. The compiled loop has the numpy version's arithmetic
+    (float32 distances and block sums, float64 totals) in another order of additions, so a pixel within round-off
+    of two seeds may choose otherwise.
+
+    Returns
+    -------
+    sums : (K, 7) ndarray, float64
+        Per superpixel: sums of x, y (processing pixels), the pixel count, l, α, β and saliency (columns ``_X`` …
+        ``_SALIENCY``). A pixel exactly equidistant from two centres counts in both.
+    labels : (h, w) ndarray or None
+        With ``want_labels``, each pixel's superpixel (ties to the first candidate).
+
+    Raises
+    ------
+    ValueError
+        If the sides are not positive multiples of ``step``, ``compactness <= 0`` or ``n_iter < 0``.
     """
-    native = kernels.compiled
-    if native is None:
-        return _local_kmeans_numpy(
-            lab, saliency, step=step, compactness=compactness, n_iter=n_iter, want_labels=want_labels
-        )
     h, w = lab.shape[:2]
-    if step < 1 or h % step or w % step or h < step or w < step:
+    if step < 1 or h % step or w % step:
         raise ValueError(f"image sides {w}x{h} must be positive multiples of step={step}")
     if not compactness > 0 or n_iter < 0:
         raise ValueError(f"need compactness > 0 and n_iter >= 0, got {compactness!r}, {n_iter!r}")
+    native = kernels.compiled
+    if native is None or h == 0 or w == 0:  # (an empty image has no superpixel: the numpy version returns none)
+        return _kmeans_numpy(lab, saliency, step, compactness, n_iter, want_labels)
     sums = np.empty(((h // step) * (w // step), _N_VALUES), np.float64)
     labels = np.empty((h, w), np.int64) if want_labels else None
     work = _scratch("superpixels.compiled", (11, h, w))  # the loop's work array, kept from frame to frame
@@ -476,35 +486,21 @@ def _local_kmeans(
     return sums, None if labels is None else labels.astype(np.intp, copy=False)
 
 
-def _local_kmeans_numpy(
-    lab: NDArray[np.float32],
-    saliency: NDArray[np.float32],
-    *,
-    step: int,
-    compactness: float,
-    n_iter: int,
-    want_labels: bool = False,
+def _kmeans_numpy(
+    lab: NDArray[np.float32], saliency: NDArray[np.float32], step: int, compactness: float, n_iter: int,
+    want_labels: bool,
 ) -> tuple[NDArray[np.float64], NDArray[np.intp] | None]:
-    """SLIC's local k-means, vectorized over pixel blocks (module docstring, :class:`_Blocks`): the reference.
+    """:func:`_local_kmeans` vectorized over pixel blocks (module docstring, :class:`_Blocks`), arguments checked:
+    the reference of the compiled loop.
 
     Distances ``|Δcolour|² + (compactness / step)² |Δxy|²`` from each pixel to the 4 seeds around it are one
     batched matrix product; memberships and per-superpixel sums are another. Arrays are kept channel-planar,
     (blocks, values, pixels), because numpy is slow on small trailing axes. The large intermediates (~0.2–0.3 MB
     each at 128 × 72) are work arrays of the calling thread, kept from frame to frame; what is returned is new.
 
-    Returns
-    -------
-    sums : (K, 7) ndarray, float64
-        Per superpixel: sums of x, y (processing pixels), the pixel count, l, α, β and saliency (columns ``_X`` …
-        ``_SALIENCY``). A pixel exactly equidistant from two centres counts in both.
-    labels : (h, w) ndarray or None
-        With ``want_labels``, each pixel's superpixel (ties to the first candidate).
+    Returns as :func:`_local_kmeans`.
     """
     h, w = lab.shape[:2]
-    if step < 1 or h % step or w % step:
-        raise ValueError(f"image sides {w}x{h} must be positive multiples of step={step}")
-    if not compactness > 0 or n_iter < 0:
-        raise ValueError(f"need compactness > 0 and n_iter >= 0, got {compactness!r}, {n_iter!r}")
     blocks = _blocks(h, w, step)
     (gy, gx), o = blocks.cells, step // 2
     n_blocks, n_pixels = blocks.own.shape[0], step * step

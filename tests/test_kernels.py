@@ -12,15 +12,9 @@ import pytest
 from pgv.perceptibility import kernels
 from pgv.perceptibility.attention import _map_stack, _normalization_factors, lab_for_attention
 from pgv.perceptibility.params import AttentionParams
-from pgv.perceptibility.superpixels import _local_kmeans, _local_kmeans_numpy, find_candidates, mask_image
+from pgv.perceptibility.superpixels import _local_kmeans, find_candidates, mask_image
 
 SAMPLE = Path(__file__).resolve().parents[1] / "sample_data" / "reef_approach.mp4"
-
-
-@pytest.fixture
-def numpy_only(monkeypatch):
-    """Run the numpy implementations in this test."""
-    monkeypatch.setattr(kernels, "compiled", None)
 
 
 def test_the_installed_package_has_its_compiled_loops():
@@ -39,8 +33,17 @@ def test_pgv_kernels_numpy_selects_the_numpy_implementations():
 
 def _both_kmeans(lab, saliency, **kw):
     compiled = _local_kmeans(lab, saliency, **kw)
-    reference = _local_kmeans_numpy(lab, saliency, **kw)
+    with kernels.using("numpy"):
+        reference = _local_kmeans(lab, saliency, **kw)
     return compiled, reference
+
+
+@pytest.fixture
+def native():
+    """The compiled module; the test is skipped in an installation without it."""
+    if kernels.compiled is None:
+        pytest.skip("no compiled loops in this installation")
+    return kernels.compiled
 
 
 @pytest.mark.parametrize(("shape", "step", "n_iter"), [((72, 128), 8, 2), ((96, 128), 8, 3), ((8, 8), 8, 1),
@@ -152,10 +155,7 @@ def test_threshold_compares_as_the_numpy_version_at_the_boundary(monkeypatch):
     assert got[1] < 1.0 and got[2] == 1.0  # the maximum above the threshold counts, the one below does not
 
 
-def test_compiled_loops_refuse_bad_sizes():
-    native = kernels.compiled
-    if native is None:
-        pytest.skip("no compiled loops in this installation")
+def test_compiled_loops_refuse_bad_sizes(native):
     lab = np.zeros((16, 16, 3), np.float32)
     saliency = np.zeros((16, 16), np.float32)
     sums = np.empty((4, 7))
@@ -197,6 +197,12 @@ def test_select_switches_and_refuses_unknown_names():
             kernels.select("fast")
     finally:
         kernels.select(before)
+    with kernels.using("numpy") as name:
+        assert name == "numpy" == kernels.implementation()
+    assert kernels.implementation() == before
+    with pytest.raises(RuntimeError), kernels.using("numpy"):  # restored when the block raises too
+        raise RuntimeError
+    assert kernels.implementation() == before
 
 
 def test_run_json_records_the_implementation(tmp_path, monkeypatch):
@@ -255,10 +261,7 @@ def test_saliency_with_a_centre_below_the_sum_level_uses_the_numpy_path(monkeypa
     np.testing.assert_array_equal(got, saliency_from_lab(lab, params=params))
 
 
-def test_centre_surround_refuses_bad_arguments():
-    native = kernels.compiled
-    if native is None:
-        pytest.skip("no compiled loops in this installation")
+def test_centre_surround_refuses_bad_arguments(native):
     level = np.zeros((8, 8, 3), np.float32)
     out = np.empty((4, 4), np.float32)
     with pytest.raises(ValueError, match="bad pairs"):

@@ -8,11 +8,12 @@ import cv2
 import numpy as np
 import pytest
 
+from pgv.perceptibility import kernels
 from pgv.perceptibility.attention import downsample, lab_for_attention
 from pgv.perceptibility.params import AttentionParams, SuperpixelParams
 from pgv.perceptibility.superpixels import (
     _blocks,
-    _local_kmeans_numpy,
+    _local_kmeans,
     _sums,
     _to_blocks,
     find_candidates,
@@ -151,13 +152,14 @@ def _kmeans_as_first_written(lab, saliency, step, compactness, n_iter):
 @pytest.mark.parametrize(
     ("shape", "step", "n_iter"), [((72, 128), 8, 2), ((96, 128), 8, 3), ((8, 8), 8, 1), ((30, 5), 5, 0)]
 )
-def test_local_kmeans_is_bit_identical_to_its_first_formulation(shape, step, n_iter):
+def test_local_kmeans_is_bit_identical_to_its_first_formulation(shape, step, n_iter, monkeypatch):
     # The numpy implementation (the reference of the compiled one, tests/test_kernels.py).
+    monkeypatch.setattr(kernels, "compiled", None)
     rng = np.random.default_rng(9)
     lab = rng.normal(0.0, 0.5, (*shape, 3)).astype(np.float32)
     lab[: shape[0] // 2, : shape[1] // 3] = (0.3, -0.2, 0.1)  # ties between equidistant centres
     saliency = rng.random(shape, dtype=np.float32)
-    sums, _ = _local_kmeans_numpy(lab, saliency, step=step, compactness=0.4, n_iter=n_iter)
+    sums, _ = _local_kmeans(lab, saliency, step=step, compactness=0.4, n_iter=n_iter)
     assert sums.tobytes() == _kmeans_as_first_written(lab, saliency, step, 0.4, n_iter).tobytes()
 
 
