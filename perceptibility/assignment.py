@@ -8,7 +8,9 @@ batch worker, several times the analysis of a short clip. This module solves the
 (Crouse 2016, pp. 1685–1686), one row at a time, each Dijkstra step vectorized over the columns not yet reached. It
 makes the same choices as SciPy's implementation of that algorithm (the same column order, the same tie rule, the same
 dual updates, in the same floating-point operations), so it returns the same pairs, ties included;
-``tests/test_assignment.py`` checks that against SciPy on random and tied matrices. :func:`euclidean_distances` is
+``tests/test_assignment.py`` checks that against SciPy on random and tied matrices. Where pgv's C extension was
+built, the same algorithm runs compiled (:mod:`pgv.perceptibility.kernels`), a port of SciPy's loop, held to SciPy by
+the same tests. :func:`euclidean_distances` is
 ``scipy.spatial.distance.cdist(a, b)`` (Euclidean), summing the squared differences in the same order.
 
 References
@@ -21,6 +23,8 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+from pgv.perceptibility import kernels
 
 __all__ = ["euclidean_distances", "linear_sum_assignment"]
 
@@ -79,8 +83,14 @@ def linear_sum_assignment(cost: ArrayLike) -> tuple[NDArray[np.intp], NDArray[np
     smallest = work.min()  # NaN if any is
     if np.isnan(smallest) or smallest == -np.inf:
         raise ValueError("cost must not contain NaN or -inf")
-    with np.errstate(invalid="ignore"):  # inf − inf in the reduced costs of forbidden pairs: NaN, never chosen
-        col4row = _solve(work)
+    native = kernels.compiled
+    if native is not None:  # the same algorithm compiled (pgv.perceptibility.kernels)
+        found = np.empty(work.shape[0], np.int64)
+        native.assignment(work, work.shape[0], work.shape[1], found)
+        col4row = found.astype(np.intp, copy=False)
+    else:
+        with np.errstate(invalid="ignore"):  # inf − inf in the reduced costs of forbidden pairs: NaN, never chosen
+            col4row = _solve(work)
     if not transpose:
         return np.arange(work.shape[0], dtype=np.intp), col4row
     order = np.argsort(col4row, kind="stable")

@@ -32,7 +32,7 @@ KERNELS_VARIABLE = "PGV_KERNELS"
 IMPLEMENTATIONS = ("compiled", "numpy")
 
 # The version the Python side expects of the extension: an extension built from an older source is not used.
-_VERSION = 2
+_VERSION = 3
 
 
 def _load() -> ModuleType | None:

@@ -5,7 +5,17 @@ import pytest
 from scipy.optimize import linear_sum_assignment as scipy_assignment
 from scipy.spatial.distance import cdist
 
+from pgv.perceptibility import kernels
 from pgv.perceptibility.assignment import euclidean_distances, linear_sum_assignment
+
+
+@pytest.fixture(autouse=True, params=["compiled", "numpy"])
+def implementation(request):
+    """Every test runs with the compiled solver (where it was built) and with the numpy one."""
+    if request.param == "compiled" and kernels.compiled is None:
+        pytest.skip("no compiled loops in this installation")
+    with kernels.using(request.param):
+        yield request.param
 
 
 def _matrices(seed: int, count: int):
