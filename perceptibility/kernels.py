@@ -1,15 +1,17 @@
-"""Which implementation runs three per-frame passes of attention and superpixels: compiled, or numpy (design §12).
+"""Which implementation runs four per-frame passes of the method: compiled, or numpy (design §12).
 
 The superpixels' local k-means (:func:`pgv.perceptibility.superpixels._local_kmeans`), the local maxima of Itti's
-normalization operator (:func:`pgv.perceptibility.attention._normalization_factors`) and the centre–surround pass
-of the saliency map up to the sum level (:func:`pgv.perceptibility.attention.saliency_from_lab`, steps 4–6) each
-have two implementations of one algorithm:
+normalization operator (:func:`pgv.perceptibility.attention._normalization_factors`), the centre–surround pass of
+the saliency map up to the sum level (:func:`pgv.perceptibility.attention.saliency_from_lab`, steps 4–6) and the
+tracker's linear assignment (:func:`pgv.perceptibility.assignment.linear_sum_assignment`) each have two
+implementations of one algorithm:
 
 * **compiled** — ``pgv.perceptibility._kernels``, a C extension built when pgv is installed
   (``perceptibility/_kernels.c``): one pass over the image, no per-call cost;
 * **numpy** — the vectorized numpy and OpenCV code, kept in the modules above as the reference the tests hold the
-  compiled one to (``tests/test_kernels.py``): the same maxima, counts and factors; saliency maps within float32
-  round-off; the same superpixel sums except where a pixel is within round-off of two seeds.
+  compiled one to (``tests/test_kernels.py``, ``tests/test_assignment.py``): the same maxima, counts and factors;
+  saliency maps within float32 round-off; the same superpixel sums except where a pixel is within round-off of two
+  seeds; the same pairs as SciPy's assignment.
 
 The compiled one is used when it was built. The numpy one is used when it was not (an installation without a C
 compiler; the build of the extension is optional), after :func:`select` ``("numpy")``, and in every pgv command
