@@ -281,7 +281,11 @@ def saliency_from_lab(lab: NDArray[np.float32], *, params: AttentionParams) -> N
     ]
     weights = _channel_weights(params.weight_intensity, params.weight_yellow_blue, params.weight_red_cyan)
     native = kernels.compiled
-    if native is not None and all(pyramid[c].shape[0] >= sum_h and pyramid[c].shape[1] >= sum_w for c, _ in pairs):
+    if (
+        native is not None
+        and channels.dtype == np.float32  # (a float64 image is computed in float64, by the numpy path)
+        and all(pyramid[c].shape[0] >= sum_h and pyramid[c].shape[1] >= sum_w for c, _ in pairs)
+    ):
         # Steps 4-6 up to the sum level in one compiled pass (pgv.perceptibility.kernels): the same maps, the
         # resizes to float32 round-off of OpenCV's.
         summed = np.empty((sum_h, sum_w), np.float32)

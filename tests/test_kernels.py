@@ -296,3 +296,13 @@ def test_saliency_matches_the_numpy_version_for_other_parameters(shape, params, 
     got = saliency_from_lab(lab, params=params)
     monkeypatch.setattr(kernels, "compiled", None)
     np.testing.assert_allclose(got, saliency_from_lab(lab, params=params), rtol=0, atol=2e-6)
+
+
+def test_saliency_of_a_float64_image_is_that_of_the_numpy_path(monkeypatch):
+    # The compiled pass works in float32; a float64 lαβ image (the numpy path keeps its precision) takes that path.
+    from pgv.perceptibility.attention import saliency_from_lab
+
+    lab = np.random.default_rng(4).normal(0.0, 0.5, (72, 128, 3))
+    got = saliency_from_lab(lab, params=AttentionParams())
+    monkeypatch.setattr(kernels, "compiled", None)
+    np.testing.assert_array_equal(got, saliency_from_lab(lab, params=AttentionParams()))
