@@ -8,7 +8,7 @@ DEMO_RUN := pgv-runs/reef_approach
 
 .PHONY: test demo lint bench clean browser
 
-$(STAMP): pyproject.toml setup.py perceptibility/_kernels.c
+$(STAMP): pyproject.toml setup.py $(wildcard perceptibility/csrc/*)
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[test]'

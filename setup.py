@@ -16,6 +16,12 @@ FLAGS = [] if sys.platform == "win32" else [
     "-O3", "-fno-math-errno", "-fno-trapping-math", "-fassociative-math", "-fno-signed-zeros",
 ]
 
+# One C file per topic (perceptibility/csrc/kernels.h lists them); the header is a dependency of each.
+SOURCES = [f"perceptibility/csrc/{name}.c" for name in ("module", "superpixels", "maxima", "saliency", "assignment")]
+
 setup(ext_modules=[
-    Extension("pgv.perceptibility._kernels", ["perceptibility/_kernels.c"], extra_compile_args=FLAGS, optional=True),
+    Extension(
+        "pgv.perceptibility._kernels", SOURCES, depends=["perceptibility/csrc/kernels.h"], extra_compile_args=FLAGS,
+        optional=True,
+    ),
 ])

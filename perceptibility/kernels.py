@@ -7,7 +7,7 @@ tracker's linear assignment (:func:`pgv.perceptibility.assignment.linear_sum_ass
 implementations of one algorithm:
 
 * **compiled** — ``pgv.perceptibility._kernels``, a C extension built when pgv is installed
-  (``perceptibility/_kernels.c``): one pass over the image, no per-call cost;
+  (``perceptibility/csrc/``, one C file per pass): one pass over the data, no per-call cost;
 * **numpy** — the vectorized numpy and OpenCV code, kept in the modules above as the reference the tests hold the
   compiled one to (``tests/test_kernels.py``, ``tests/test_assignment.py``): the same maxima, counts and factors;
   saliency maps within float32 round-off; the same superpixel sums except where a pixel is within round-off of two
