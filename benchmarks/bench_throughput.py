@@ -304,6 +304,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                 "outside_run_s": statistics.median(r["outside_run_s"] for r in rows),
                 "stages_ms": _stages_ms(manifests[name][median_round]),
                 "prefetch": manifests[name][median_round].get("prefetch", {}),
+                "kernels": manifests[name][median_round].get("kernels", "numpy"),
             }
             if "baseline_command_fps" in rows[0]:
                 entry["baseline_command_vs_decode"] = statistics.median(
@@ -383,7 +384,7 @@ def report(results: dict[str, Any], before: dict[str, Any] | None) -> str:
         prefetch = v["prefetch"]
         lines.append(f"  ms per frame by stage (round with the median command time; decoding: "
                      f"{prefetch.get('mode', '?')}, {prefetch.get('frames_attended_ahead', 0)} frames attended "
-                     f"there):")
+                     f"there; {v['kernels']} loops):")
         names = {**STAGES, "other_s": "other (run set-up, frame loop, commit)", "total_s": "total (internal, wall)"}
         background = set() if prefetch.get("mode") == "none" else _BACKGROUND
         for key, value in v["stages_ms"].items():
