@@ -256,7 +256,8 @@ def saliency_from_lab(lab: NDArray[np.float32], *, params: AttentionParams) -> N
     Parameters
     ----------
     lab : (h, w, 3) ndarray, float32
-        Output of :func:`lab_for_attention`.
+        Output of :func:`lab_for_attention`; another float type is converted to float32 first (the feature maps
+        are float32 work arrays).
     params : AttentionParams
 
     Returns
@@ -264,6 +265,7 @@ def saliency_from_lab(lab: NDArray[np.float32], *, params: AttentionParams) -> N
     (h, w) ndarray, float32, in [0, 1]
         Saliency at the same resolution; all zeros when the image has no contrast.
     """
+    lab = np.asarray(lab, dtype=np.float32)
     h, w = lab.shape[:2]
     damping = params.tint_damping - 1.0
     # c + (tint_damping − 1) · min(c, 0) on α and β only: deviations towards the water tint are damped.
@@ -281,11 +283,7 @@ def saliency_from_lab(lab: NDArray[np.float32], *, params: AttentionParams) -> N
     ]
     weights = _channel_weights(params.weight_intensity, params.weight_yellow_blue, params.weight_red_cyan)
     native = kernels.compiled
-    if (
-        native is not None
-        and channels.dtype == np.float32  # (a float64 image is computed in float64, by the numpy path)
-        and all(pyramid[c].shape[0] >= sum_h and pyramid[c].shape[1] >= sum_w for c, _ in pairs)
-    ):
+    if native is not None and all(pyramid[c].shape[0] >= sum_h and pyramid[c].shape[1] >= sum_w for c, _ in pairs):
         # Steps 4-6 up to the sum level in one compiled pass (pgv.perceptibility.kernels): the same maps, the
         # resizes to float32 round-off of OpenCV's.
         summed = np.empty((sum_h, sum_w), np.float32)

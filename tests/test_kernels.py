@@ -298,11 +298,16 @@ def test_saliency_matches_the_numpy_version_for_other_parameters(shape, params, 
     np.testing.assert_allclose(got, saliency_from_lab(lab, params=params), rtol=0, atol=2e-6)
 
 
-def test_saliency_of_a_float64_image_is_that_of_the_numpy_path(monkeypatch):
-    # The compiled pass works in float32; a float64 lαβ image (the numpy path keeps its precision) takes that path.
+def test_saliency_of_a_float64_image_is_that_of_its_float32_copy_in_both_paths(monkeypatch):
+    # The feature maps are float32 work arrays: a float64 image is converted first. (Before, the numpy path wrote
+    # its float64 maps beside the work arrays, which kept whatever they held, and the compiled one refused it.)
     from pgv.perceptibility.attention import saliency_from_lab
 
     lab = np.random.default_rng(4).normal(0.0, 0.5, (72, 128, 3))
-    got = saliency_from_lab(lab, params=AttentionParams())
+    params = AttentionParams()
+    got = saliency_from_lab(lab, params=params)
+    np.testing.assert_array_equal(got, saliency_from_lab(lab.astype(np.float32), params=params))
     monkeypatch.setattr(kernels, "compiled", None)
-    np.testing.assert_array_equal(got, saliency_from_lab(lab, params=AttentionParams()))
+    reference = saliency_from_lab(lab, params=params)
+    np.testing.assert_array_equal(reference, saliency_from_lab(lab.astype(np.float32), params=params))
+    np.testing.assert_allclose(got, reference, rtol=0, atol=2e-6)
