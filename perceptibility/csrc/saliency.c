@@ -48,24 +48,24 @@ static void resize_linear3(const float *src, Py_ssize_t sh, Py_ssize_t sw, float
     }
 }
 
-/* Area-average the float32 (sh, sw, cn) image `src` down to (dh, dw) <= (sh, sw), as cv2.resize's INTER_AREA: each
+/* Area-average the float32 (sh, sw, 3) image `src` down to (dh, dw) <= (sh, sw), as cv2.resize's INTER_AREA: each
  * output pixel the mean of the source area it covers, the pixels on its edges weighted by the fraction covered; in
- * double, then float32. Channel planes of the output go to `planes` (cn planes of dh x dw). */
-static void resize_area_planar(const float *src, Py_ssize_t sh, Py_ssize_t sw, int cn, float *planes, Py_ssize_t dh,
-                               Py_ssize_t dw, double *rows) {
-    const double scale_x = (double)sw / (double)dw, scale_y = (double)sh / (double)dh;
+ * double (`rows`: sw x 3), then float32. The 3 channel planes of the output go to `planes` (3 planes of dh x dw). */
+static void resize_area3(const float *src, Py_ssize_t sh, Py_ssize_t sw, float *planes, Py_ssize_t dh, Py_ssize_t dw,
+                         double *rows) {
+    const double scale_x = (double)sw / (double)dw, scale_y = (double)sh / (double)dh, area = scale_x * scale_y;
     for (Py_ssize_t dy = 0; dy < dh; dy++) {
         const double y0 = dy * scale_y, y1 = (dy + 1) * scale_y;
         /* Weighted sum of the source rows this output row covers, per column and channel. */
-        for (Py_ssize_t i = 0; i < sw * cn; i++)
+        for (Py_ssize_t i = 0; i < sw * 3; i++)
             rows[i] = 0.0;
         for (Py_ssize_t sy = (Py_ssize_t)floor(y0); sy < sh && (double)sy < y1; sy++) {
             const double lo = (double)sy > y0 ? (double)sy : y0, hi = (double)(sy + 1) < y1 ? (double)(sy + 1) : y1;
             const double wy = hi - lo;
             if (wy <= 0)
                 continue;
-            const float *row = src + sy * sw * cn;
-            for (Py_ssize_t i = 0; i < sw * cn; i++)
+            const float *row = src + sy * sw * 3;
+            for (Py_ssize_t i = 0; i < sw * 3; i++)
                 rows[i] += wy * row[i];
         }
         for (Py_ssize_t dx = 0; dx < dw; dx++) {
@@ -76,11 +76,10 @@ static void resize_area_planar(const float *src, Py_ssize_t sh, Py_ssize_t sw, i
                 const double wx = hi - lo;
                 if (wx <= 0)
                     continue;
-                for (int c = 0; c < cn; c++)
-                    acc[c] += wx * rows[sx * cn + c];
+                for (int c = 0; c < 3; c++)
+                    acc[c] += wx * rows[sx * 3 + c];
             }
-            const double area = scale_x * scale_y;
-            for (int c = 0; c < cn; c++)
+            for (int c = 0; c < 3; c++)
                 planes[(c * dh + dy) * dw + dx] = (float)(acc[c] / area);
         }
     }
@@ -195,7 +194,7 @@ PyObject *pgv_centre_surround(PyObject *self, PyObject *args) {
                 for (int ch = 0; ch < 3; ch++)
                     planes[ch * plane + i] = resized[3 * i + ch];
         } else {
-            resize_area_planar(resized, hc, wc, 3, planes, sum_h, sum_w, rows);
+            resize_area3(resized, hc, wc, planes, sum_h, sum_w, rows);
         }
     }
     /* N(.) of every feature plane; the conspicuity of each channel, pair after pair. */
