@@ -17,6 +17,14 @@ from pgv.perceptibility.superpixels import _local_kmeans, find_candidates, mask_
 SAMPLE = Path(__file__).resolve().parents[1] / "sample_data" / "reef_approach.mp4"
 
 
+@pytest.fixture(scope="module")
+def sample_frames():
+    """The bundled sample's frames as the analysis decodes them (YUV planes), decoded once for this file."""
+    from pgv.video.source import VideoSource
+
+    return list(VideoSource(SAMPLE).yuv_frames())
+
+
 def test_the_installed_package_has_its_compiled_loops():
     # make test builds the extension; an installation that could not would run on numpy (and say so in run.json).
     if os.environ.get(kernels.KERNELS_VARIABLE, "").lower() == "numpy":
@@ -76,15 +84,13 @@ def test_kmeans_counts_a_pixel_equidistant_from_two_seeds_in_both():
     assert sums[:, 2].sum() >= lab.shape[0] * lab.shape[1]
 
 
-def test_kmeans_on_real_mask_images_agrees_with_the_numpy_version():
+def test_kmeans_on_real_mask_images_agrees_with_the_numpy_version(sample_frames):
     # Every 10th frame of the bundled sample, as the analysis sees it: the same superpixel of almost every pixel
     # (measured: >= 99.97% of the pixels of each frame, the rest within round-off of two seeds) and the same
     # candidates.
-    from pgv.video.source import VideoSource
-
     params = AttentionParams()
     agreement = []
-    for frame in list(VideoSource(SAMPLE).yuv_frames())[::10]:
+    for frame in sample_frames[::10]:
         mask = mask_image(frame.image, attention_params=params)
         lab = lab_for_attention(mask.bgr, params=params)
         saliency = np.random.default_rng(frame.index).random(lab.shape[:2], dtype=np.float32)
@@ -95,13 +101,11 @@ def test_kmeans_on_real_mask_images_agrees_with_the_numpy_version():
     assert len(agreement) >= 10 and min(agreement) >= 0.998 and np.mean(agreement) >= 0.9995
 
 
-def test_candidates_are_those_of_the_numpy_version(monkeypatch):
+def test_candidates_are_those_of_the_numpy_version(monkeypatch, sample_frames):
     # A pixel that chooses another seed moves its two superpixels' centroids by a fraction of a pixel and can swap
     # two candidates of almost equal saliency in the ranking: nearly all candidates are the same (measured: 280 of
     # 286 on these 8 frames), every one within 1 px of one of the other's, and the most relevant point is kept.
-    from pgv.video.source import VideoSource
-
-    frames = list(VideoSource(SAMPLE).yuv_frames())[5::40]
+    frames = sample_frames[5::40]
     compiled = [find_candidates(f.image.to_bgr()) for f in frames]
     monkeypatch.setattr(kernels, "compiled", None)
     reference = [find_candidates(f.image.to_bgr()) for f in frames]
@@ -234,13 +238,12 @@ def test_saliency_matches_the_numpy_and_opencv_version(shape, monkeypatch):
     np.testing.assert_allclose(got, want, rtol=0, atol=2e-6)
 
 
-def test_saliency_of_real_mask_images_matches_and_flat_images_stay_zero(monkeypatch):
+def test_saliency_of_real_mask_images_matches_and_flat_images_stay_zero(monkeypatch, sample_frames):
     from pgv.perceptibility.attention import saliency_from_lab
-    from pgv.video.source import VideoSource
 
     params = AttentionParams()
     labs = [lab_for_attention(mask_image(f.image, attention_params=params).bgr, params=params)
-            for f in list(VideoSource(SAMPLE).yuv_frames())[::12]]
+            for f in sample_frames[::12]]
     labs.append(np.zeros((72, 128, 3), np.float32))
     got = [saliency_from_lab(lab, params=params) for lab in labs]
     monkeypatch.setattr(kernels, "compiled", None)
