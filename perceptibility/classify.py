@@ -15,6 +15,10 @@ Section IV-A, on the current FOAs:
 A vertex within ``EQUAL_RTOL · |τ|`` of the threshold is neither above nor below it; when all compared values are equal
 within that tolerance nothing is removed (status ``tied``). Degenerate input never raises (design §3): fewer than 3 FOAs
 or a degenerate hull classifies nothing and says why in ``status``; the centre is then the mean of the points.
+
+Under the default task ``rot2``, steps 1 and 2 and the perceptibilities are one compiled pass where pgv's compiled
+loops were built (:func:`_measures`, :mod:`pgv.perceptibility.kernels`): the same hull, and the same values to
+round-off, as the numpy SVDs of :mod:`pgv.perceptibility.measure`.
 """
 
 from __future__ import annotations
@@ -24,11 +28,16 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from pgv.perceptibility import params
+from pgv.perceptibility import kernels, params
 from pgv.perceptibility.camera import Camera
-from pgv.perceptibility.hull import hull_vertices_and_centre
-from pgv.perceptibility.jacobian import as_points, interaction_matrix
-from pgv.perceptibility.measure import individual_from_jacobian, leave_one_out_from_jacobian, overall_from_jacobian
+from pgv.perceptibility.hull import COLLINEAR_RTOL, hull_vertices_and_centre
+from pgv.perceptibility.jacobian import as_depths, as_points, interaction_matrix
+from pgv.perceptibility.measure import (
+    RANK_RTOL,
+    individual_from_jacobian,
+    leave_one_out_from_jacobian,
+    overall_from_jacobian,
+)
 
 __all__ = [
     "EQUAL_RTOL",
@@ -58,6 +67,11 @@ STATUSES = (STATUS_OK, STATUS_TOO_FEW_FOAS, STATUS_DEGENERATE_HULL, STATUS_TIED)
 
 #: Relative tolerance for "equal to the threshold" and "all equal".
 EQUAL_RTOL = 1e-9
+
+#: The compiled rot2 pass (:func:`_measures`) takes points whose normalized coordinates are all within this bound
+#: (10⁴ focal lengths, far outside any image): there its sums of squares stay far from overflow and the rank rule
+#: never applies; beyond it, the numpy SVDs.
+COMPILED_MAX_NORMALIZED = 1e4
 
 
 @dataclass(frozen=True)
@@ -152,18 +166,12 @@ def classify_vertices(
     if rule not in RULES:
         raise ValueError(f"rule must be one of {RULES}, got {rule!r}")
     points = as_points(points_px)
-    # One interaction matrix for the individual, overall and leave-one-out perceptibilities (the same numbers as
-    # individual_perceptibility, overall_perceptibility and leave_one_out, which would each build it again).
-    J = interaction_matrix(points, camera, task, depths)
-    individual = individual_from_jacobian(J)
-    overall = overall_from_jacobian(J)
-    vertices, centre = hull_vertices_and_centre(points)
+    individual, overall, vertices, centre, without = _measures(points, camera, task, depths)
     if len(vertices) == 0:
         status = STATUS_TOO_FEW_FOAS if len(points) < 3 else STATUS_DEGENERATE_HULL
         none = np.zeros(0, dtype=np.intp)
         return Classification(rule, status, none, np.zeros(0), np.nan, none, individual, overall, centre)
-    # Step 2 (fast leave-one-out), step 3 (threshold: the mean, np.mean's sum and division).
-    without = leave_one_out_from_jacobian(J, vertices)
+    # Step 3 (threshold: the mean, np.mean's sum and division).
     compared = individual[vertices] if rule == "individual" else without
     threshold = float(compared.sum()) / len(compared)
     tolerance = EQUAL_RTOL * abs(threshold)
@@ -175,6 +183,55 @@ def classify_vertices(
         # Steps 4-5 ("paper"), and Section V's "higher than a given threshold" ("individual").
         status, chosen = STATUS_OK, compared > threshold + tolerance
     return Classification(rule, status, vertices, without, threshold, vertices[chosen], individual, overall, centre)
+
+
+def _measures(
+    points: NDArray[np.float64], camera: Camera, task: str, depths: ArrayLike | None
+) -> tuple[NDArray[np.float64], float, NDArray[np.intp], NDArray[np.float64], NDArray[np.float64]]:
+    """Steps 1 and 2, and the perceptibilities written beside them: one pass over validated ``(n, 2)`` points.
+
+    Returns
+    -------
+    individual : (n,) ndarray, float
+        Each point's own perceptibility.
+    overall : float
+        Perceptibility of all points.
+    vertices : (V,) ndarray, int
+        The hull's vertices (:func:`pgv.perceptibility.hull.hull_vertices`; empty for a degenerate hull).
+    centre : (2,) ndarray, float, pixels (x, y)
+        The hull centre (:func:`pgv.perceptibility.hull.hull_centre`).
+    without : (V,) ndarray, float
+        ``ω₋ⱼ`` for each vertex (step 2).
+
+    Under ``rot2`` and with the compiled loops (:mod:`pgv.perceptibility.kernels`), one compiled pass computes them
+    all from the closed forms of the 2 × 2 blocks (``|det J_rot| = fx·fy·(1 + x² + y²)``, Eq. 3) and Cauchy–Binet's
+    ``det(JᵀJ)`` = the sum of the squared 2 × 2 minors of ``J``; the hull and its centre by the float64 operations
+    of :mod:`pgv.perceptibility.hull`, to the bit. Otherwise one interaction matrix serves the individual, overall
+    and leave-one-out perceptibilities (the same numbers as ``individual_perceptibility``, ``overall_perceptibility``
+    and ``leave_one_out``, which would each build it again), by the SVDs of :mod:`pgv.perceptibility.measure`. The
+    two agree to round-off (``tests/test_kernels.py``).
+    """
+    native = kernels.compiled
+    if native is not None and task == "rot2" and len(points):
+        if depths is not None:  # not used by rot2, but validated, as interaction_matrix does
+            as_depths(depths, len(points))
+        normalized = np.ascontiguousarray(camera.to_normalized(points))
+        if float(np.abs(normalized).max()) <= COMPILED_MAX_NORMALIZED:
+            n = len(points)
+            individual, without = np.empty(n), np.empty(n)
+            vertices, centre = np.empty(n, np.int64), np.full(2, np.nan)
+            overall, n_vertices = native.classify_rot2(
+                np.ascontiguousarray(points), normalized, n, float(camera.fx), float(camera.fy), COLLINEAR_RTOL,
+                RANK_RTOL, individual, vertices, without, centre,
+            )
+            if n_vertices == 0:
+                centre = points.mean(axis=0)
+            return (individual, float(overall), vertices[:n_vertices].astype(np.intp), centre,
+                    without[:n_vertices])
+    J = interaction_matrix(points, camera, task, depths)
+    vertices, centre = hull_vertices_and_centre(points)
+    without = leave_one_out_from_jacobian(J, vertices) if len(vertices) else np.zeros(0)
+    return individual_from_jacobian(J), overall_from_jacobian(J), vertices, centre, without
 
 
 def _mask(indices: NDArray[np.intp], n: int) -> NDArray[np.bool_]:

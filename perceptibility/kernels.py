@@ -1,17 +1,19 @@
-"""Which implementation runs four per-frame passes of the method: compiled, or numpy (design §12).
+"""Which implementation runs five per-frame passes of the method: compiled, or numpy (design §12).
 
 The superpixels' local k-means (:func:`pgv.perceptibility.superpixels._local_kmeans`), the local maxima of Itti's
 normalization operator (:func:`pgv.perceptibility.attention._normalization_factors`), the centre–surround pass of
-the saliency map up to the sum level (:func:`pgv.perceptibility.attention.saliency_from_lab`, steps 4–6) and the
-tracker's linear assignment (:func:`pgv.perceptibility.assignment.linear_sum_assignment`) each have two
-implementations of one algorithm:
+the saliency map up to the sum level (:func:`pgv.perceptibility.attention.saliency_from_lab`, steps 4–6), the
+tracker's linear assignment (:func:`pgv.perceptibility.assignment.linear_sum_assignment`) and the classification's
+perceptibilities, hull and centre under the ``rot2`` task (:func:`pgv.perceptibility.classify._measures`) each have
+two implementations of one algorithm:
 
 * **compiled** — ``pgv.perceptibility._kernels``, a C extension built when pgv is installed
   (``perceptibility/csrc/``, one C file per pass): one pass over the data, no per-call cost;
 * **numpy** — the vectorized numpy and OpenCV code, kept in the modules above as the reference the tests hold the
   compiled one to (``tests/test_kernels.py``, ``tests/test_assignment.py``): the same maxima, counts and factors;
   saliency maps within float32 round-off; the same superpixel sums except where a pixel is within round-off of two
-  seeds; the same pairs as SciPy's assignment.
+  seeds; the same pairs as SciPy's assignment; the same hull and centre to the bit, and perceptibilities within
+  round-off of the SVDs (closed forms, exact to round-off, where the SVD of a rounded block loses digits).
 
 The compiled one is used when it was built. The numpy one is used when it was not (an installation without a C
 compiler; the build of the extension is optional), after :func:`select` ``("numpy")``, and in every pgv command
@@ -34,7 +36,7 @@ KERNELS_VARIABLE = "PGV_KERNELS"
 IMPLEMENTATIONS = ("compiled", "numpy")
 
 # The version the Python side expects of the extension: an extension built from an older source is not used.
-_VERSION = 3
+_VERSION = 4
 
 
 def _load() -> ModuleType | None:

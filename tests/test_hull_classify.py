@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from scipy.spatial import ConvexHull
 
-from pgv.perceptibility import hull
+from pgv.perceptibility import hull, kernels
 from pgv.perceptibility.camera import Camera
 from pgv.perceptibility.classify import (
     EQUAL_RTOL,
@@ -290,6 +290,15 @@ def test_hull_vertices_and_centre_is_both_calls():
 # --- classification ------------------------------------------------------------------------------------------------
 
 
+@pytest.fixture(params=["compiled", "numpy"])
+def implementation(request):
+    """The test runs with the compiled rot2 pass (where it was built) and with the numpy SVDs."""
+    if request.param == "compiled" and kernels.compiled is None:
+        pytest.skip("no compiled loops in this installation")
+    with kernels.using(request.param):
+        yield request.param
+
+
 @st.composite
 def foas(draw):
     n = draw(st.integers(3, 12))
@@ -298,6 +307,7 @@ def foas(draw):
     return np.column_stack([x, y]), draw(arrays(float, n, elements=st.floats(0.5, 20.0)))
 
 
+@pytest.mark.usefixtures("implementation")
 @DETERMINISTIC
 @given(dive=foas(), task=st.sampled_from(["rot2", "full6"]))
 def test_paper_rule_removes_vertices_above_the_mean_and_contribution_those_below(dive, task):
@@ -322,6 +332,7 @@ def test_paper_rule_removes_vertices_above_the_mean_and_contribution_those_below
     assert above and below
 
 
+@pytest.mark.usefixtures("implementation")
 @DETERMINISTIC
 @given(dive=foas())
 def test_individual_rule_removes_vertices_with_own_perceptibility_above_the_vertices_mean(dive):
@@ -349,9 +360,11 @@ def any_foas(draw):
 @DETERMINISTIC
 @given(dive=any_foas(), task=st.sampled_from(["rot2", "yaw", "full6"]), rule=st.sampled_from(RULES))
 def test_classification_is_the_separate_public_calls_bit_for_bit(dive, task, rule):
-    # classify_vertices builds one interaction matrix and one hull; the numbers are those of the separate calls.
+    # With the numpy SVDs classify_vertices builds one interaction matrix and one hull; the numbers are those of the
+    # separate calls (the compiled rot2 pass is held to this path in tests/test_kernels.py).
     pts, z = dive
-    result = classify_vertices(pts, CAM, rule, task, z)
+    with kernels.using("numpy"):
+        result = classify_vertices(pts, CAM, rule, task, z)
     individual = individual_perceptibility(pts, CAM, task, z)
     assert_same_bits(result.individual, individual)
     assert result.overall == overall_perceptibility(pts, CAM, task, z)
@@ -375,6 +388,7 @@ def test_classification_is_the_separate_public_calls_bit_for_bit(dive, task, rul
     np.testing.assert_array_equal(result.removed, vertices[chosen])
 
 
+@pytest.mark.usefixtures("implementation")
 def test_the_paper_rule_removes_the_inner_vertex_and_contribution_the_outer_ones():
     # Four corners and one vertex nearer the centre (design §3 note): the paper's literal rule removes the inner one.
     pts = CAM.to_pixels([[300, 200], [-300, 200], [300, -200], [-300, -200], [0, -250], [10, 5]])
@@ -383,6 +397,7 @@ def test_the_paper_rule_removes_the_inner_vertex_and_contribution_the_outer_ones
     assert sorted(classify_vertices(pts, CAM, "individual").removed.tolist()) == [0, 1, 2, 3]
 
 
+@pytest.mark.usefixtures("implementation")
 @pytest.mark.parametrize("rule", RULES)
 def test_symmetric_vertices_are_tied_and_nothing_is_removed(rule):
     pts = CAM.to_pixels([[300, 300], [-300, 300], [300, -300], [-300, -300], [0, 0]])
@@ -393,6 +408,7 @@ def test_symmetric_vertices_are_tied_and_nothing_is_removed(rule):
     np.testing.assert_allclose(result.centre, CAM.centre)
 
 
+@pytest.mark.usefixtures("implementation")
 @pytest.mark.parametrize(
     ("points", "status"),
     [
@@ -406,9 +422,10 @@ def test_symmetric_vertices_are_tied_and_nothing_is_removed(rule):
     ids=["none", "one", "two", "collinear", "two-distinct", "identical"],
 )
 @pytest.mark.parametrize("rule", RULES)
-def test_degenerate_frames_classify_nothing_and_say_why(points, status, rule):
+@pytest.mark.parametrize("task", ["rot2", "full6"])
+def test_degenerate_frames_classify_nothing_and_say_why(points, status, rule, task):
     pts = np.asarray(points, dtype=float)
-    result = classify_vertices(pts, CAM, rule, "full6", np.full(len(pts), 2.0))
+    result = classify_vertices(pts, CAM, rule, task, np.full(len(pts), 2.0))
     assert result.status == status and not result.classified
     assert len(result.vertices) == len(result.perceptibility_without) == len(result.removed) == 0
     assert np.isnan(result.threshold)
@@ -419,6 +436,7 @@ def test_degenerate_frames_classify_nothing_and_say_why(points, status, rule):
         assert result.overall == 0.0 and np.all(np.isnan(result.centre))
 
 
+@pytest.mark.usefixtures("implementation")
 def test_classification_is_frozen_with_read_only_arrays_and_masks():
     pts = CAM.to_pixels([[300, 200], [-300, 200], [300, -200], [-300, -200], [0, -250], [10, 5]])
     result = classify_vertices(pts, CAM, rule="paper")
@@ -431,6 +449,7 @@ def test_classification_is_frozen_with_read_only_arrays_and_masks():
     np.testing.assert_array_equal(result.is_removed, [False, False, False, False, True, False])
 
 
+@pytest.mark.usefixtures("implementation")
 def test_unknown_rule_raises():
     with pytest.raises(ValueError, match="rule must be one of"):
         classify_vertices([[1.0, 2.0]] * 3, CAM, rule="outer")

@@ -314,3 +314,143 @@ def test_saliency_of_a_float64_image_is_that_of_its_float32_copy_in_both_paths(m
     reference = saliency_from_lab(lab, params=params)
     np.testing.assert_array_equal(reference, saliency_from_lab(lab.astype(np.float32), params=params))
     np.testing.assert_allclose(got, reference, rtol=0, atol=2e-6)
+
+
+# --- the rot2 classification (classify_rot2) ------------------------------------------------------------------------
+
+def _camera():
+    from pgv.perceptibility.camera import Camera
+
+    return Camera.from_hfov(1280, 720)
+
+
+def _point_sets(seed, count):
+    """FOAs of every kind the hull and the sums meet: spread over the image, integer grids (duplicates, collinear
+    triples, ties), collinear sets with one point a hair off the line, points far outside the image (one vertex then
+    holds almost all of det(JᵀJ)), and rings with more than 128 vertices (numpy's pairwise sums split)."""
+    rng = np.random.default_rng(seed)
+    for t in range(count):
+        n = int(rng.integers(0, 40))
+        kind = t % 5
+        if kind == 0:
+            points = rng.random((n, 2)) * [1280, 720]
+        elif kind == 1:
+            points = np.round(rng.random((n, 2)) * [6, 4]) * 40.0 + 500.0
+        elif kind == 2:
+            s = rng.random(n)
+            points = np.column_stack([s * 1000.0, s * 500.0 + 3.0])
+            if n > 3:
+                points[n // 2, 1] += 10.0 ** -rng.uniform(4, 8)
+        elif kind == 3:
+            points = rng.random((n, 2)) * 20.0 + [630.0, 350.0]
+            if n:
+                points[0] = [640.0 + 10 ** rng.uniform(2, 6.5), 360.0 + rng.choice([-1, 1]) * 10 ** rng.uniform(1, 6)]
+        else:
+            n = int(rng.integers(100, 300))
+            angle = np.sort(rng.random(n)) * 2 * np.pi
+            points = np.column_stack([640 + 300 * np.cos(angle), 360 + 300 * np.sin(angle)])
+        yield t, points
+
+
+@pytest.mark.usefixtures("native")
+def test_rot2_classification_is_the_numpy_versions(monkeypatch):
+    # The same hull (vertices, order and centre to the bit), status, threshold and removed vertices; the
+    # perceptibilities (closed forms and Cauchy-Binet against the SVDs) to round-off.
+    from pgv.perceptibility.classify import RULES, classify_vertices
+
+    camera = _camera()
+    compiled, reference = [], []
+    for t, points in _point_sets(11, 2500):
+        compiled.append(classify_vertices(points, camera, RULES[t % 3]))
+    monkeypatch.setattr(kernels, "compiled", None)
+    for t, points in _point_sets(11, 2500):
+        reference.append(classify_vertices(points, camera, RULES[t % 3]))
+    vertices_seen = 0
+    for t, (got, want) in enumerate(zip(compiled, reference, strict=True)):
+        assert got.status == want.status
+        np.testing.assert_array_equal(got.vertices, want.vertices)
+        assert got.vertices.dtype == want.vertices.dtype == np.intp
+        assert got.centre.tobytes() == want.centre.tobytes()
+        np.testing.assert_array_equal(got.removed, want.removed)
+        # Far outside the image the SVD of a point's rounded 2 x 2 block loses digits its closed form keeps (the
+        # next test holds the compiled values to exact arithmetic there).
+        rtol = 1e-9 if t % 5 == 3 else 1e-13
+        for name in ("individual", "overall", "perceptibility_without", "threshold"):
+            np.testing.assert_allclose(getattr(got, name), getattr(want, name), rtol=rtol, atol=0, err_msg=name)
+        vertices_seen = max(vertices_seen, len(got.vertices))
+    assert vertices_seen > 128
+
+
+def _exact_omega(normalized, fx, fy, leave_out=None):
+    """sqrt(det(JᵀJ)) of the rot2 rows of exactly these normalized coordinates, in rational arithmetic."""
+    from fractions import Fraction
+
+    a = b = d = Fraction(0)
+    for i, (x, y) in enumerate(normalized.tolist()):
+        if i == leave_out:
+            continue
+        x, y = Fraction(x), Fraction(y)
+        for row in ((fx * x * y, -fx * (1 + x * x)), (fy * (1 + y * y), -fy * x * y)):
+            a, b, d = a + row[0] * row[0], b + row[0] * row[1], d + row[1] * row[1]
+    return float(a * d - b * b) ** 0.5
+
+
+@pytest.mark.usefixtures("native")
+def test_rot2_perceptibilities_are_exact_to_round_off():
+    # Against rational arithmetic on the same normalized coordinates, the far-out vertices included (the
+    # leave-one-out of a vertex holding 99% of det(JᵀJ) or more is summed afresh, nothing subtracted).
+    from fractions import Fraction
+
+    from pgv.perceptibility.classify import classify_vertices
+
+    camera = _camera()
+    fx, fy = Fraction(camera.fx), Fraction(camera.fy)
+    worst = 0.0
+    for _, points in _point_sets(5, 200):
+        if not 3 <= len(points) <= 40:
+            continue
+        result = classify_vertices(points, camera, "contribution")
+        normalized = camera.to_normalized(points)
+        exact = _exact_omega(normalized, fx, fy)
+        worst = max(worst, abs(result.overall - exact) / exact)
+        for j, value in zip(result.vertices, result.perceptibility_without, strict=True):
+            exact = _exact_omega(normalized, fx, fy, leave_out=int(j))
+            worst = max(worst, abs(value - exact) / exact)
+        for value, (x, y) in zip(result.individual, normalized.tolist(), strict=True):
+            exact = float(fx * fy * (1 + Fraction(x) ** 2 + Fraction(y) ** 2))
+            worst = max(worst, abs(value - exact) / exact)
+    assert worst < 1e-12
+
+
+@pytest.mark.usefixtures("native")
+def test_rot2_points_beyond_the_bound_take_the_numpy_path(monkeypatch):
+    from pgv.perceptibility.classify import COMPILED_MAX_NORMALIZED, classify_vertices
+
+    camera = _camera()
+    far = 640.0 + 2 * COMPILED_MAX_NORMALIZED * camera.fx
+    points = np.array([[100.0, 100.0], [900.0, 120.0], [500.0, 600.0], [far, 50.0]])
+    got = classify_vertices(points, camera, "paper", depths=[1.0, 2.0, 3.0, 4.0])
+    monkeypatch.setattr(kernels, "compiled", None)
+    want = classify_vertices(points, camera, "paper", depths=[1.0, 2.0, 3.0, 4.0])
+    for name in ("individual", "perceptibility_without", "centre", "vertices", "removed"):
+        assert getattr(got, name).tobytes() == getattr(want, name).tobytes()
+    assert got.overall == want.overall and got.threshold == want.threshold
+
+
+@pytest.mark.usefixtures("native")
+def test_rot2_classification_validates_depths_it_does_not_use():
+    from pgv.perceptibility.classify import classify_vertices
+
+    with pytest.raises(ValueError, match="depth"):
+        classify_vertices([[1.0, 2.0], [30.0, 4.0], [5.0, 60.0]], _camera(), depths=[1.0, -2.0, 3.0])
+
+
+def test_classify_rot2_refuses_bad_sizes(native):
+    points = np.zeros((4, 2))
+    out = [np.empty(4), np.empty(4, np.int64), np.empty(4), np.empty(2)]
+    with pytest.raises(ValueError, match="normalized"):
+        native.classify_rot2(points, np.zeros((3, 2)), 4, 1000.0, 1000.0, 1e-9, 1e-12, *out)
+    with pytest.raises(ValueError, match="vertices"):
+        native.classify_rot2(points, points, 4, 1e3, 1e3, 1e-9, 1e-12, out[0], np.empty(3, np.int64), out[2], out[3])
+    with pytest.raises(ValueError, match="n >= 0"):
+        native.classify_rot2(points, points, -1, 1000.0, 1000.0, 1e-9, 1e-12, *out)
