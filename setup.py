@@ -1,8 +1,8 @@
 """The one compiled part of pgv, for setuptools: everything else is declared in pyproject.toml.
 
-``pgv.perceptibility._kernels`` holds the compiled per-frame loops of attention, superpixels, tracking and
-classification (:mod:`pgv.perceptibility.kernels`). Its build is optional: where it fails (no C compiler), the installation goes
-on and pgv runs the numpy implementations of the same loops.
+``pgv.perceptibility._kernels`` holds the compiled per-frame loops of attention, superpixels, tracking, the hull
+and classification (:mod:`pgv.perceptibility.kernels`). Its build is optional: where it fails (no C compiler), the
+installation goes on and pgv runs the numpy implementations of the same loops.
 """
 
 import sys
@@ -19,7 +19,7 @@ FLAGS = [] if sys.platform == "win32" else [
 # One C file per topic (perceptibility/csrc/kernels.h lists them); the header is a dependency of each.
 SOURCES = [
     f"perceptibility/csrc/{name}.c"
-    for name in ("module", "superpixels", "maxima", "saliency", "assignment", "classify")
+    for name in ("module", "superpixels", "maxima", "saliency", "assignment", "hull", "classify")
 ]
 
 setup(ext_modules=[

@@ -9,7 +9,9 @@ The chain runs on plain Python floats (it is called on every frame, on about ten
 float64 arithmetic of ``(a - o) x (b - o) > COLLINEAR_RTOL · |a - o| · |b - o|``, with the lengths from numpy's
 ``hypot`` (an elementwise libm call, the same for an array as for one pair of floats). ``math.hypot`` would be
 faster but is a different algorithm that differs from it in the last bit now and then, which could flip a
-near-collinear decision.
+near-collinear decision. Where pgv's compiled loops were built (:mod:`pgv.perceptibility.kernels`), the same
+algorithm and float64 operations run compiled (``perceptibility/csrc/hull.c``), with the same vertices and centre to
+the bit; the Python chain is the reference the tests hold it to.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from pgv.perceptibility import kernels
 from pgv.perceptibility.jacobian import as_points
 
 __all__ = ["COLLINEAR_RTOL", "hull_centre", "hull_vertices", "hull_vertices_and_centre", "polygon_centre"]
@@ -51,7 +54,7 @@ def hull_vertices(points_px: ArrayLike) -> NDArray[np.intp]:
     ValueError
         If ``points_px`` is not ``(n, 2)`` or not finite.
     """
-    return _vertices(as_points(points_px))
+    return hull_vertices_and_centre(points_px)[0]
 
 
 def hull_centre(points_px: ArrayLike) -> NDArray[np.float64]:
@@ -95,8 +98,16 @@ def hull_vertices_and_centre(points_px: ArrayLike) -> tuple[NDArray[np.intp], ND
         As :func:`hull_vertices`.
     """
     points = as_points(points_px)
-    vertices = _vertices(points)
-    return vertices, polygon_centre(points, vertices)
+    native = kernels.compiled
+    if native is None or len(points) == 0:
+        vertices = _vertices(points)
+        return vertices, polygon_centre(points, vertices)
+    points = np.ascontiguousarray(points)
+    found, centre = np.empty(len(points), np.int64), np.empty(2)
+    n_vertices = native.hull(points, len(points), COLLINEAR_RTOL, found, centre)
+    if n_vertices == 0:
+        return np.zeros(0, dtype=np.intp), points.mean(axis=0)
+    return found[:n_vertices].astype(np.intp), centre
 
 
 def polygon_centre(points: NDArray[np.float64], vertices: NDArray[np.intp]) -> NDArray[np.float64]:

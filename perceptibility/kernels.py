@@ -1,11 +1,11 @@
-"""Which implementation runs five per-frame passes of the method: compiled, or numpy (design §12).
+"""Which implementation runs six per-frame passes of the method: compiled, or numpy (design §12).
 
 The superpixels' local k-means (:func:`pgv.perceptibility.superpixels._local_kmeans`), the local maxima of Itti's
 normalization operator (:func:`pgv.perceptibility.attention._normalization_factors`), the centre–surround pass of
 the saliency map up to the sum level (:func:`pgv.perceptibility.attention.saliency_from_lab`, steps 4–6), the
-tracker's linear assignment (:func:`pgv.perceptibility.assignment.linear_sum_assignment`) and the classification's
-perceptibilities, hull and centre under the ``rot2`` task (:func:`pgv.perceptibility.classify._measures`) each have
-two implementations of one algorithm:
+tracker's linear assignment (:func:`pgv.perceptibility.assignment.linear_sum_assignment`), the convex hull and its
+centre (:func:`pgv.perceptibility.hull.hull_vertices_and_centre`) and the classification's perceptibilities under the
+``rot2`` task (:func:`pgv.perceptibility.classify._measures`) each have two implementations of one algorithm:
 
 * **compiled** — ``pgv.perceptibility._kernels``, a C extension built when pgv is installed
   (``perceptibility/csrc/``, one C file per pass): one pass over the data, no per-call cost;

@@ -26,6 +26,18 @@ from pgv.perceptibility.hull import COLLINEAR_RTOL, hull_centre, hull_vertices, 
 from pgv.perceptibility.measure import individual_perceptibility, leave_one_out, overall_perceptibility
 
 CAM = Camera(1280, 720, 640.0)
+
+
+@pytest.fixture(autouse=True, params=["compiled", "numpy"])
+def implementation(request):
+    """Every test runs with the compiled hull and rot2 pass (where they were built) and with the Python chain and
+    the numpy SVDs."""
+    if request.param == "compiled" and kernels.compiled is None:
+        pytest.skip("no compiled loops in this installation")
+    with kernels.using(request.param):
+        yield request.param
+
+
 DETERMINISTIC = settings(derandomize=True, max_examples=60, deadline=None, database=None)
 
 #: Small integer grids: many duplicates and collinear triples, and exact arithmetic for the brute force.
@@ -290,15 +302,6 @@ def test_hull_vertices_and_centre_is_both_calls():
 # --- classification ------------------------------------------------------------------------------------------------
 
 
-@pytest.fixture(params=["compiled", "numpy"])
-def implementation(request):
-    """The test runs with the compiled rot2 pass (where it was built) and with the numpy SVDs."""
-    if request.param == "compiled" and kernels.compiled is None:
-        pytest.skip("no compiled loops in this installation")
-    with kernels.using(request.param):
-        yield request.param
-
-
 @st.composite
 def foas(draw):
     n = draw(st.integers(3, 12))
@@ -307,7 +310,6 @@ def foas(draw):
     return np.column_stack([x, y]), draw(arrays(float, n, elements=st.floats(0.5, 20.0)))
 
 
-@pytest.mark.usefixtures("implementation")
 @DETERMINISTIC
 @given(dive=foas(), task=st.sampled_from(["rot2", "full6"]))
 def test_paper_rule_removes_vertices_above_the_mean_and_contribution_those_below(dive, task):
@@ -332,7 +334,6 @@ def test_paper_rule_removes_vertices_above_the_mean_and_contribution_those_below
     assert above and below
 
 
-@pytest.mark.usefixtures("implementation")
 @DETERMINISTIC
 @given(dive=foas())
 def test_individual_rule_removes_vertices_with_own_perceptibility_above_the_vertices_mean(dive):
@@ -388,7 +389,6 @@ def test_classification_is_the_separate_public_calls_bit_for_bit(dive, task, rul
     np.testing.assert_array_equal(result.removed, vertices[chosen])
 
 
-@pytest.mark.usefixtures("implementation")
 def test_the_paper_rule_removes_the_inner_vertex_and_contribution_the_outer_ones():
     # Four corners and one vertex nearer the centre (design §3 note): the paper's literal rule removes the inner one.
     pts = CAM.to_pixels([[300, 200], [-300, 200], [300, -200], [-300, -200], [0, -250], [10, 5]])
@@ -397,7 +397,6 @@ def test_the_paper_rule_removes_the_inner_vertex_and_contribution_the_outer_ones
     assert sorted(classify_vertices(pts, CAM, "individual").removed.tolist()) == [0, 1, 2, 3]
 
 
-@pytest.mark.usefixtures("implementation")
 @pytest.mark.parametrize("rule", RULES)
 def test_symmetric_vertices_are_tied_and_nothing_is_removed(rule):
     pts = CAM.to_pixels([[300, 300], [-300, 300], [300, -300], [-300, -300], [0, 0]])
@@ -408,7 +407,6 @@ def test_symmetric_vertices_are_tied_and_nothing_is_removed(rule):
     np.testing.assert_allclose(result.centre, CAM.centre)
 
 
-@pytest.mark.usefixtures("implementation")
 @pytest.mark.parametrize(
     ("points", "status"),
     [
@@ -436,7 +434,6 @@ def test_degenerate_frames_classify_nothing_and_say_why(points, status, rule, ta
         assert result.overall == 0.0 and np.all(np.isnan(result.centre))
 
 
-@pytest.mark.usefixtures("implementation")
 def test_classification_is_frozen_with_read_only_arrays_and_masks():
     pts = CAM.to_pixels([[300, 200], [-300, 200], [300, -200], [-300, -200], [0, -250], [10, 5]])
     result = classify_vertices(pts, CAM, rule="paper")
@@ -449,7 +446,6 @@ def test_classification_is_frozen_with_read_only_arrays_and_masks():
     np.testing.assert_array_equal(result.is_removed, [False, False, False, False, True, False])
 
 
-@pytest.mark.usefixtures("implementation")
 def test_unknown_rule_raises():
     with pytest.raises(ValueError, match="rule must be one of"):
         classify_vertices([[1.0, 2.0]] * 3, CAM, rule="outer")

@@ -445,6 +445,27 @@ def test_rot2_classification_validates_depths_it_does_not_use():
         classify_vertices([[1.0, 2.0], [30.0, 4.0], [5.0, 60.0]], _camera(), depths=[1.0, -2.0, 3.0])
 
 
+@pytest.mark.usefixtures("native")
+def test_hull_is_the_python_chains_to_the_bit(monkeypatch):
+    from pgv.perceptibility import hull
+
+    sets = [points for _, points in _point_sets(23, 2000)]
+    compiled = [hull.hull_vertices_and_centre(points) for points in sets]
+    monkeypatch.setattr(kernels, "compiled", None)
+    for points, (vertices, centre) in zip(sets, compiled, strict=True):
+        want_vertices, want_centre = hull.hull_vertices_and_centre(points)
+        assert vertices.dtype == want_vertices.dtype == np.intp
+        np.testing.assert_array_equal(vertices, want_vertices)
+        assert centre.tobytes() == want_centre.tobytes()
+
+
+def test_hull_refuses_bad_sizes(native):
+    with pytest.raises(ValueError, match="vertices"):
+        native.hull(np.zeros((4, 2)), 4, 1e-9, np.empty(3, np.int64), np.empty(2))
+    with pytest.raises(ValueError, match="centre"):
+        native.hull(np.zeros((4, 2)), 4, 1e-9, np.empty(4, np.int64), np.empty(3))
+
+
 def test_classify_rot2_refuses_bad_sizes(native):
     points = np.zeros((4, 2))
     out = [np.empty(4), np.empty(4, np.int64), np.empty(4), np.empty(2)]
