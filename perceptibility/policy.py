@@ -35,6 +35,7 @@ report, if it has fewer) and ``m_j`` the rule's signed relative margin past its 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -151,7 +152,7 @@ class RemovalPolicy:
         PolicyDecision
         """
         p = self.params
-        ids_l = [int(i) for i in np.asarray(ids, dtype=np.int64).reshape(-1)]
+        ids_l = np.asarray(ids, dtype=np.int64).reshape(-1).tolist()
         pos = np.asarray(xy, dtype=float).reshape(-1, 2)
         flags = np.asarray(flagged, dtype=bool).reshape(-1)
         m = np.asarray(margin, dtype=float).reshape(-1)
@@ -159,35 +160,53 @@ class RemovalPolicy:
         if not (pos.shape[0] == flags.size == m.size == n):
             raise ValueError(f"ids, xy, flagged and margin must describe the same FOAs, got {n}, {pos.shape[0]}, "
                              f"{flags.size} and {m.size}")
+        # On the ~10 FOAs of a frame, plain Python floats: the same IEEE operations as the elementwise numpy ones
+        # (frames_to_border, column_median), without the cost of a dozen numpy calls on tiny arrays.
+        points, flag_list = pos.tolist(), flags.tolist()
         # Histories and streaks of the FOAs still present; the others are gone for good (ids are never reused).
-        history = {i: [*self._history.get(i, [])[-p.velocity_window:], pos[k]] for k, i in enumerate(ids_l)}
-        streak = np.array([self._streak.get(i, 0) + 1 if flags[k] else 0 for k, i in enumerate(ids_l)], np.int64)
+        before, window = self._history, p.velocity_window
+        history = {i: [*before.get(i, [])[-window:], points[k]] for k, i in enumerate(ids_l)}
+        streak = [self._streak.get(i, 0) + 1 if flag_list[k] else 0 for k, i in enumerate(ids_l)]
         self._history = history
-        self._streak = {i: int(s) for i, s in zip(ids_l, streak, strict=True)}
+        self._streak = dict(zip(ids_l, streak, strict=True))
 
-        velocity = np.full((n, 2), np.nan)
-        for k, i in enumerate(ids_l):
+        velocity: list[list[float] | None] = []
+        for i in ids_l:
             h = history[i]
-            if len(h) >= 2:
-                velocity[k] = (h[-1] - h[0]) / (len(h) - 1)
-        known = np.isfinite(velocity).all(axis=1)
-        fallback = column_median(velocity[known]) if known.any() else np.zeros(2)
-        velocity[~known] = fallback
-        distance = frames_to_border(pos, velocity, self.width, self.height)
-        with np.errstate(invalid="ignore"):
-            push = 1.0 + p.margin_gain * np.where(np.isfinite(m), np.maximum(m, 0.0), 0.0)
-        to_exit = distance / push
+            steps = len(h) - 1
+            v = [(h[-1][0] - h[0][0]) / steps, (h[-1][1] - h[0][1]) / steps] if steps else None
+            velocity.append(v if v is not None and math.isfinite(v[0]) and math.isfinite(v[1]) else None)
+        known = [v for v in velocity if v is not None]
+        fallback = column_median(np.array(known)).tolist() if known else [0.0, 0.0]
+        velocity = [fallback if v is None else v for v in velocity]
+        high = (self.width - 0.5, self.height - 0.5)
+        to_exit = []
+        for (x, y), (vx, vy), mk in zip(points, velocity, m.tolist(), strict=True):
+            push = 1.0 + p.margin_gain * (max(mk, 0.0) if math.isfinite(mk) else 0.0)
+            to_exit.append(_to_border(x, y, vx, vy, high) / push)
+        exit_in = np.array(to_exit, dtype=float).reshape(n)
+        streaks = np.array(streak, np.int64).reshape(n)
 
         if p.policy == "every":
             removed = flags.copy()
         elif p.policy == "persist":
-            removed = flags & (streak >= p.persist_frames)
+            removed = flags & (streaks >= p.persist_frames)
         else:
             vertex = np.isfinite(m)  # the rule's margins exist on the hull vertices only
-            removed = vertex & (to_exit <= p.horizon_frames)
+            removed = vertex & (exit_in <= p.horizon_frames)
             if p.policy == "hybrid":
-                removed |= flags & (streak >= p.refresh_frames)
-        return PolicyDecision(removed, flags, streak, to_exit, velocity)
+                removed |= flags & (streaks >= p.refresh_frames)
+        return PolicyDecision(removed, flags, streaks, exit_in, np.array(velocity, dtype=float).reshape(n, 2))
+
+
+def _to_border(x: float, y: float, vx: float, vy: float, high: tuple[float, float]) -> float:
+    """:func:`frames_to_border` of one point ``(x, y)`` moving at ``(vx, vy)`` (pixels, pixels per frame), in the
+    same float64 operations; ``high`` is ``(W − 0.5, H − 0.5)``."""
+    if x < -0.5 or y < -0.5 or x > high[0] or y > high[1]:
+        return 0.0
+    tx = ((high[0] if vx > 0 else -0.5) - x) / vx if vx != 0 else math.inf
+    ty = ((high[1] if vy > 0 else -0.5) - y) / vy if vy != 0 else math.inf
+    return max(min(tx, ty), 0.0)
 
 
 def column_median(values: NDArray[np.float64]) -> NDArray[np.float64]:

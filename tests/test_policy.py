@@ -64,6 +64,55 @@ def test_frames_to_border_and_points_outside():
     assert out[0] == pytest.approx(10.5) and math.isinf(out[1]) and out[2] == 0
 
 
+def _decide_with_numpy(policy_params, frames):
+    """The policy's decisions recomputed with the array functions (frames_to_border, column_median) on numpy
+    histories: the reference the per-FOA float arithmetic of RemovalPolicy.decide is held to."""
+    history, streaks, out = {}, {}, []
+    for ids, xy, flags, margin in frames:
+        history = {i: [*history.get(i, [])[-policy_params.velocity_window:], xy[k]] for k, i in enumerate(ids)}
+        streaks = {i: streaks.get(i, 0) + 1 if flags[k] else 0 for k, i in enumerate(ids)}
+        velocity = np.full((len(ids), 2), np.nan)
+        for k, i in enumerate(ids):
+            if len(history[i]) >= 2:
+                velocity[k] = (history[i][-1] - history[i][0]) / (len(history[i]) - 1)
+        known = np.isfinite(velocity).all(axis=1)
+        velocity[~known] = column_median(velocity[known]) if known.any() else np.zeros(2)
+        push = 1.0 + policy_params.margin_gain * np.where(np.isfinite(margin), np.maximum(margin, 0.0), 0.0)
+        out.append((frames_to_border(xy, velocity, W, H) / push, velocity,
+                    np.array([streaks[i] for i in ids], np.int64)))
+    return out
+
+
+@pytest.mark.parametrize("policy", ["every", "persist", "anticipate", "hybrid"])
+def test_decisions_are_those_of_the_array_functions_bit_for_bit(policy):
+    # Random FOAs that come and go, move, leave the image and stop (zero velocity on an axis), over 200 frames.
+    rng = np.random.default_rng(17)
+    params = RemovalParams(policy=policy)
+    frames, alive, next_id = [], {}, 0
+    for _ in range(200):
+        for i in [i for i in alive if rng.random() < 0.1]:
+            del alive[i]
+        while len(alive) < 8:
+            alive[next_id] = rng.uniform([-20, -20], [W + 20, H + 20])
+            next_id += 1
+        for i in alive:
+            step = rng.normal(0, 3, 2) * (rng.random(2) > 0.2)
+            alive[i] = alive[i] + np.round(step, int(rng.integers(0, 3)))
+        ids = sorted(alive)
+        xy = np.array([alive[i] for i in ids])
+        flags = rng.random(len(ids)) < 0.4
+        margin = np.where(rng.random(len(ids)) < 0.6, rng.normal(0, 0.5, len(ids)), np.nan)
+        frames.append((ids, xy, flags, margin))
+    policy_object = RemovalPolicy(params, W, H)
+    for (ids, xy, flags, margin), (exit_in, velocity, streak) in zip(frames, _decide_with_numpy(params, frames),
+                                                                     strict=True):
+        d = policy_object.decide(np.array(ids), xy, flags, margin)
+        np.testing.assert_array_equal(d.frames_to_exit, exit_in)
+        np.testing.assert_array_equal(d.velocity, velocity)
+        np.testing.assert_array_equal(d.streak, streak)
+        assert d.frames_to_exit.dtype == np.float64 and d.streak.dtype == np.int64 and d.velocity.shape == xy.shape
+
+
 def test_rule_margins_are_positive_exactly_on_the_removed_vertices():
     camera = Camera.from_hfov(640, 360)
     rng = np.random.default_rng(3)
