@@ -19,7 +19,7 @@ FLAGS = [] if sys.platform == "win32" else [
 # One C file per topic (perceptibility/csrc/kernels.h lists them); the header is a dependency of each.
 SOURCES = [
     f"perceptibility/csrc/{name}.c"
-    for name in ("module", "superpixels", "maxima", "saliency", "assignment", "hull", "classify")
+    for name in ("module", "superpixels", "maxima", "saliency", "assignment", "matching", "hull", "classify")
 ]
 
 setup(ext_modules=[

@@ -46,6 +46,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from pgv.perceptibility import kernels
 from pgv.perceptibility.assignment import euclidean_distances, linear_sum_assignment
 from pgv.perceptibility.params import TrackingParams
 from pgv.perceptibility.superpixels import Candidates
@@ -140,6 +141,46 @@ def _foa_set(
         lost_ids=np.empty(0, np.int64) if lost_ids is None else np.asarray(lost_ids, np.int64),
         removed_ids=np.empty(0, np.int64),
     )
+
+
+def _gated_cost(
+    colour_a: NDArray[np.float32], colour_b: NDArray[np.float32], xy_a: NDArray[np.float64],
+    xy_b: NDArray[np.float64], *, position_scale: float, params: TrackingParams,
+) -> NDArray[np.float64]:
+    """The matching cost of FOAs (rows) and candidates (columns), gated (module docstring, step 1).
+
+    Parameters
+    ----------
+    colour_a, colour_b : (n, 3), (m, 3) ndarray, float32
+        The colour descriptors, through ``tanh``.
+    xy_a, xy_b : (n, 2), (m, 2) ndarray, float64, pixels
+        The FOAs' predicted positions and the candidates' positions.
+    position_scale : float, pixels
+        ``position_scale_steps`` superpixel steps.
+    params : TrackingParams
+
+    Returns
+    -------
+    (n, m) ndarray, float64
+        ``colour_weight · |Δcolour| / colour_scale + position_weight · |Δxy| / position_scale``, and ``_NO_MATCH``
+        where that exceeds ``gate``. Compiled where pgv's loops were built (:mod:`pgv.perceptibility.kernels`), with
+        the same float64 operations in the same order: the same costs to the bit.
+    """
+    native = kernels.compiled
+    if native is not None and colour_a.dtype == colour_b.dtype == np.float32:
+        n, m = xy_a.shape[0], xy_b.shape[0]
+        out = np.empty((n, m))
+        native.gated_cost(
+            np.ascontiguousarray(colour_a), np.ascontiguousarray(colour_b),
+            np.ascontiguousarray(xy_a, np.float64), np.ascontiguousarray(xy_b, np.float64), n, m,
+            float(params.colour_weight), float(params.colour_scale), float(params.position_weight),
+            float(position_scale), float(params.gate), _NO_MATCH, out,
+        )
+        return out
+    colour = euclidean_distances(colour_a, colour_b)
+    position = euclidean_distances(xy_a, xy_b)
+    cost = params.colour_weight * colour / params.colour_scale + params.position_weight * position / position_scale
+    return np.where(cost <= params.gate, cost, _NO_MATCH)
 
 
 @dataclass(frozen=True, eq=False)
@@ -344,12 +385,8 @@ class FoaTracker:
         p = self.params
         if len(previous) == 0 or len(candidates) == 0:
             return np.empty(0, np.intp), np.empty(0, np.intp)
-        colour = euclidean_distances(np.tanh(previous.colour), np.tanh(candidates.colour))
-        position = euclidean_distances(predicted, candidates.xy)
-        cost = p.colour_weight * colour / p.colour_scale + p.position_weight * position / (
-            p.position_scale_steps * candidates.step_px
-        )
-        gated = np.where(cost <= p.gate, cost, _NO_MATCH)
+        gated = _gated_cost(np.tanh(previous.colour), np.tanh(candidates.colour), predicted, candidates.xy,
+                            position_scale=p.position_scale_steps * candidates.step_px, params=p)
         rows, cols = linear_sum_assignment(gated)
         valid = gated[rows, cols] < _NO_MATCH
         return rows[valid], cols[valid]

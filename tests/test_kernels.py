@@ -1,5 +1,6 @@
 """The compiled loops (pgv.perceptibility._kernels) against their numpy references (pgv.perceptibility.kernels)."""
 
+import dataclasses
 import os
 import subprocess
 import sys
@@ -475,3 +476,47 @@ def test_classify_rot2_refuses_bad_sizes(native):
         native.classify_rot2(points, points, 4, 1e3, 1e3, 1e-9, 1e-12, out[0], np.empty(3, np.int64), out[2], out[3])
     with pytest.raises(ValueError, match="n >= 0"):
         native.classify_rot2(points, points, -1, 1000.0, 1000.0, 1e-9, 1e-12, *out)
+
+
+# --- the tracker's gated matching cost (gated_cost) -----------------------------------------------------------------
+
+
+@pytest.mark.usefixtures("native")
+@pytest.mark.parametrize("seed", range(6))
+def test_gated_cost_is_the_numpy_versions_to_the_bit(seed, monkeypatch):
+    # Random descriptors and positions, some identical (zero distance), some costs on the gate exactly.
+    from pgv.perceptibility.params import TrackingParams
+    from pgv.perceptibility.tracking import _NO_MATCH, _gated_cost
+
+    rng = np.random.default_rng(seed)
+    n, m = int(rng.integers(0, 25)), int(rng.integers(0, 200))
+    colour_a = np.tanh(rng.normal(0, 1, (n, 3)).astype(np.float32))
+    colour_b = np.tanh(rng.normal(0, 1, (m, 3)).astype(np.float32))
+    xy_a, xy_b = rng.uniform(0, 1280, (n, 2)), rng.uniform(0, 1280, (m, 2))
+    if n and m:
+        colour_b[0], xy_b[0] = colour_a[0], xy_a[0]
+    params = TrackingParams(colour_weight=float(rng.uniform(0.1, 1)), position_weight=float(rng.uniform(0.1, 1)),
+                            colour_scale=0.25, gate=float(rng.uniform(0.5, 3)))
+    scale = float(rng.uniform(5, 40))
+    got = _gated_cost(colour_a, colour_b, xy_a, xy_b, position_scale=scale, params=params)
+    monkeypatch.setattr(kernels, "compiled", None)
+    want = _gated_cost(colour_a, colour_b, xy_a, xy_b, position_scale=scale, params=params)
+    assert got.shape == want.shape == (n, m) and got.tobytes() == want.tobytes()
+    kept = want[(want < _NO_MATCH) & (want > 0)]
+    if kept.size:  # the gate itself: a cost equal to it is kept in both
+        on_gate = dataclasses.replace(params, gate=float(np.sort(kept)[kept.size // 2]))
+        monkeypatch.setattr(kernels, "compiled", kernels._BUILT)
+        got = _gated_cost(colour_a, colour_b, xy_a, xy_b, position_scale=scale, params=on_gate)
+        monkeypatch.setattr(kernels, "compiled", None)
+        want = _gated_cost(colour_a, colour_b, xy_a, xy_b, position_scale=scale, params=on_gate)
+        assert got.tobytes() == want.tobytes() and (want == on_gate.gate).any()
+
+
+def test_gated_cost_refuses_bad_sizes(native):
+    a, b = np.zeros((2, 3), np.float32), np.zeros((4, 3), np.float32)
+    with pytest.raises(ValueError, match="xy_b"):
+        native.gated_cost(a, b, np.zeros((2, 2)), np.zeros((3, 2)), 2, 4, 1.0, 1.0, 1.0, 1.0, 1.0, 1e9,
+                          np.empty((2, 4)))
+    with pytest.raises(ValueError, match="out"):
+        native.gated_cost(a, b, np.zeros((2, 2)), np.zeros((4, 2)), 2, 4, 1.0, 1.0, 1.0, 1.0, 1.0, 1e9,
+                          np.empty((4, 2, 2)))

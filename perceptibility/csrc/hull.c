@@ -3,12 +3,13 @@
 
 /*
  * The hull's turn test and centroid below must be the float64 operations of hull.py, in its order (the tests hold
- * the two to the bit): no reassociation in this file, whatever the flags of the others.
+ * the two to the bit): no reassociation and no contraction into FMAs in this file, whatever the flags.
  */
 #if defined(__clang__)
 #pragma clang fp reassociate(off)
+#pragma clang fp contract(off)
 #elif defined(__GNUC__)
-#pragma GCC optimize("no-associative-math")
+#pragma GCC optimize("no-associative-math", "fp-contract=off")
 #endif
 
 typedef struct {

@@ -2,7 +2,7 @@
  * The compiled per-frame passes of pgv's method (pgv.perceptibility._kernels), declared for module.c; one source
  * file per topic: superpixels.c (SLIC's local k-means), maxima.c (the local maxima of Itti's N(.) and its factor),
  * saliency.c (the centre-surround pass of the saliency map), assignment.c (the tracker's linear assignment),
- * hull.c (the hull of the FOAs and its centre), classify.c (the classification of the FOAs under the rot2 task).
+ * matching.c (the tracker's gated matching cost), hull.c (the hull of the FOAs and its centre), classify.c (the classification of the FOAs under the rot2 task).
  */
 #ifndef PGV_KERNELS_H
 #define PGV_KERNELS_H
@@ -16,7 +16,7 @@
 #include <string.h>
 
 /* Version of the module's interface, checked by pgv.perceptibility.kernels. */
-#define PGV_KERNELS_VERSION 4
+#define PGV_KERNELS_VERSION 5
 
 /* 0 when the buffer holds exactly `expected` bytes; else -1 with a ValueError naming it. */
 int pgv_check_size(const Py_buffer *buffer, Py_ssize_t expected, const char *name);
@@ -33,6 +33,7 @@ PyObject *pgv_local_kmeans(PyObject *self, PyObject *args);
 PyObject *pgv_normalization_sums(PyObject *self, PyObject *args);
 PyObject *pgv_centre_surround(PyObject *self, PyObject *args);
 PyObject *pgv_assignment(PyObject *self, PyObject *args);
+PyObject *pgv_gated_cost(PyObject *self, PyObject *args);
 PyObject *pgv_hull(PyObject *self, PyObject *args);
 PyObject *pgv_classify_rot2(PyObject *self, PyObject *args);
 

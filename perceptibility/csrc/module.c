@@ -1,5 +1,5 @@
 /*
- * pgv.perceptibility._kernels: six per-frame passes of pgv's method, compiled. This file defines the module; each
+ * pgv.perceptibility._kernels: seven per-frame passes of pgv's method, compiled. This file defines the module; each
  * pass is in the source file of its topic (kernels.h).
  *
  * Each is the algorithm of its numpy (and OpenCV) reference implementation, which stays in the package and tests
@@ -13,6 +13,7 @@
  *                        maps, N(.), conspicuity maps, N(.) again, their weighted sum.
  *   assignment           the tracker's one-to-one matching (pgv.perceptibility.assignment): SciPy's shortest
  *                        augmenting path algorithm, the same pairs.
+ *   gated_cost           the tracker's matching cost of every FOA and candidate, gated (tracking.FoaTracker._match).
  *   hull                 the convex hull of the FOAs and its centre (pgv.perceptibility.hull), to the bit.
  *   classify_rot2        what the classification needs of the FOAs under the rot2 task (classify.classify_vertices):
  *                        individual and overall perceptibility, the hull, its centre and the leave-one-out values.
@@ -47,6 +48,10 @@ static PyMethodDef methods[] = {
     {"assignment", pgv_assignment, METH_VARARGS,
      "assignment(cost, n, m, col4row): each row's column in the least-cost one-to-one assignment of a wide (n <= m) "
      "float64 cost matrix, as SciPy's linear_sum_assignment (see pgv.perceptibility.assignment)."},
+    {"gated_cost", pgv_gated_cost, METH_VARARGS,
+     "gated_cost(colour_a, colour_b, xy_a, xy_b, n, m, colour_factor, colour_scale, position_factor, position_scale, "
+     "gate, no_match, out): the tracker's gated colour + position cost (n, m) into out (see "
+     "pgv.perceptibility.tracking)."},
     {"hull", pgv_hull, METH_VARARGS,
      "hull(points, n, collinear_rtol, vertices, centre): the convex hull's vertices and polygon centre of n points, "
      "as pgv.perceptibility.hull's; returns the number of vertices."},
