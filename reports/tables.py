@@ -274,7 +274,20 @@ def format_cells(values: Any, fmt: str) -> list[str]:
     items = values.tolist() if hasattr(values, "tolist") else list(values)
     if fmt in ("s", "b", "d"):
         return [format_value(v, fmt) for v in items]
-    return ["" if v is None else _float_text(float(v), fmt) for v in items]
+    cells = []
+    for v in items:
+        if v is None:
+            cells.append("")
+            continue
+        text = format(v if type(v) is float else float(v), fmt)
+        # _float_text's two exceptions, found by the first character: "nan", "inf", "-inf"; a "-0..." that is zero.
+        first = text[0]
+        if first == "n" or first == "i" or (first == "-" and text[1] == "i"):
+            text = ""
+        elif first == "-" and text[1] == "0" and float(text) == 0.0:
+            text = "0" + text[2:]
+        cells.append(text)
+    return cells
 
 
 class SegmentTables:
