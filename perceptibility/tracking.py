@@ -316,19 +316,25 @@ class FoaTracker:
         unknown = remove.difference(current)
         if unknown:
             raise ValueError(f"remove_ids {sorted(unknown)} are not current FOAs (current: {current})")
-        kept = self._foas.subset(
-            np.array([i not in remove for i in current], bool), removed_ids=np.array(sorted(remove), np.int64)
-        )
+        if not remove and self._foas.removed_ids.size == 0:  # nothing removed: the set as it is (read-only arrays)
+            kept = self._foas
+        else:
+            kept = self._foas.subset(
+                np.array([i not in remove for i in current], bool), removed_ids=np.array(sorted(remove), np.int64)
+            )
         used = self._used if candidates is self._candidates else np.empty(0, np.intp)
-        free = np.ones(len(candidates), bool)
-        free[used] = False
-        unused = np.flatnonzero(free)
         if len(candidates):
-            distance = np.linalg.norm(candidates.xy[unused] - candidates.xy[0], axis=1)
-            chosen = self._pick(candidates, unused[np.argsort(distance, kind="stable")], kept.xy)
+            chosen = np.empty(0, np.intp)
+            if len(kept) < self.params.n_foas:  # room for new FOAs (otherwise _pick takes none)
+                free = np.ones(len(candidates), bool)
+                free[used] = False
+                unused = np.flatnonzero(free)
+                distance = np.linalg.norm(candidates.xy[unused] - candidates.xy[0], axis=1)
+                chosen = self._pick(candidates, unused[np.argsort(distance, kind="stable")], kept.xy)
             self._used = np.concatenate([used, chosen])
             self._candidates = candidates
-            kept = self._append(kept, candidates, chosen)
+            if chosen.size:
+                kept = self._append(kept, candidates, chosen)
         self._foas = kept
         return kept
 

@@ -153,6 +153,32 @@ def test_replacement_picks_unused_candidates_closest_to_the_most_relevant_point(
     np.testing.assert_allclose(np.sort(refilled.xy[added], axis=0), np.sort(expected, axis=0))
 
 
+def test_replace_with_nothing_removed_keeps_the_set_and_still_refills_a_lost_foa():
+    grid = np.array([(100 + 40 * i, 100 + 40 * j) for j in range(4) for i in range(4)], float)
+    candidates = _candidates(grid, np.linspace(1.0, 0.5, len(grid)))
+    tracker = FoaTracker(TrackingParams(n_foas=4, min_spacing_px=35.0))
+    first = tracker.update(candidates)
+    same = tracker.replace([], candidates)
+    np.testing.assert_array_equal(same.ids, first.ids)
+    np.testing.assert_array_equal(same.xy, first.xy)
+    assert same.removed_ids.size == 0 and len(same) == 4
+    after_removal = tracker.replace(first.ids[:1], candidates)
+    assert after_removal.removed_ids.tolist() == [int(first.ids[0])] and len(after_removal) == 4
+    again = tracker.replace([], candidates)  # a second call of the frame: nothing removed by it
+    assert again.removed_ids.size == 0
+    np.testing.assert_array_equal(again.ids, after_removal.ids)
+    # The next frame loses the FOA whose candidate is gone (the others are far beyond the gate); replace refills
+    # the set without removing anything.
+    next_frame = np.vstack([again.xy[1:], grid + 1000.0])
+    saliency = np.r_[np.ones(3), np.linspace(0.9, 0.6, len(grid))]
+    frame_candidates = _candidates(next_frame, saliency)
+    second = tracker.update(frame_candidates)
+    assert len(second) == 3 and second.lost_ids.tolist() == [int(again.ids[0])]
+    refilled = tracker.replace([], frame_candidates)
+    assert len(refilled) == 4 and refilled.removed_ids.size == 0 and len(refilled.new_ids) == 1
+    assert refilled.xy[refilled.is_new][0, 0] > 1000.0  # not a candidate already matched
+
+
 def test_replace_refuses_unknown_ids():
     tracker = FoaTracker()
     candidates = _candidates([(100, 100), (200, 100)])
