@@ -39,6 +39,7 @@ deterministic.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable
 from dataclasses import dataclass
 
@@ -371,15 +372,17 @@ class FoaTracker:
         # LK only reads around the points: crop both frames to the points' box plus the search range.
         h, w = current.image.shape
         margin = p.lk_window * 2**p.lk_levels
-        x0, y0 = np.maximum(np.floor(points.min(axis=0)).astype(int) - margin, 0)
-        x1, y1 = np.minimum(np.ceil(points.max(axis=0)).astype(int) + margin + 1, (w, h))
+        xs, ys = points[:, 0].tolist(), points[:, 1].tolist()  # ~10 points: the box in Python floats
+        x0, y0 = max(math.floor(min(xs)) - margin, 0), max(math.floor(min(ys)) - margin, 0)
+        x1, y1 = min(math.ceil(max(xs)) + margin + 1, w), min(math.ceil(max(ys)) + margin + 1, h)
         offset = np.array([x0, y0], np.float32)
         start = (points - offset).astype(np.float32).reshape(-1, 1, 2)
         window = (p.lk_window, p.lk_window)
         before, after = previous.image[y0:y1, x0:x1], current.image[y0:y1, x0:x1]
         forward, ok_f, _ = cv2.calcOpticalFlowPyrLK(before, after, start, None, winSize=window, maxLevel=p.lk_levels)
         back, ok_b, _ = cv2.calcOpticalFlowPyrLK(after, before, forward, None, winSize=window, maxLevel=p.lk_levels)
-        fb_error = np.linalg.norm((back - start).reshape(-1, 2), axis=1) * s
+        gap = (back - start).reshape(-1, 2)
+        fb_error = np.sqrt(gap[:, 0] * gap[:, 0] + gap[:, 1] * gap[:, 1]) * s  # np.linalg.norm's float32 sum, cheaper
         new_xy = (forward.reshape(-1, 2).astype(np.float64) + offset + 0.5) * s - 0.5
         ok = (ok_f.ravel() == 1) & (ok_b.ravel() == 1) & (fb_error <= p.lk_fb_max_px) & np.isfinite(new_xy).all(axis=1)
         return np.where(ok[:, None], new_xy, xy), ok
