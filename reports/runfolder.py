@@ -2,24 +2,29 @@
 
 :func:`load_run` is how every reader of runs (``pgv plot``, ``pgv evaluate``) opens one: it refuses a folder that
 is not a complete pgv run with one :class:`pgv.errors.InputError` sentence, and returns the tables as pandas
-frames (booleans as ``bool``, empty cells as NaN).
+frames (booleans as ``bool``, empty cells as NaN). :func:`read_columns` reads a few numeric columns of one table the
+same way, checked alike, without pandas (whose import, ~0.25 s, a batch worker would otherwise pay for one figure).
 """
 
 from __future__ import annotations
 
+import csv
 import math
 import os
-from collections.abc import Collection
+from collections.abc import Collection, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
+from numpy.typing import NDArray
 
 from pgv.errors import InputError, printable
 from pgv.reports.manifest import MANIFEST_NAME, require_complete
-from pgv.reports.tables import FOAS, OVERALL, REMOVED, Schema, segment_dir_name
+from pgv.reports.tables import FOAS, OVERALL, REMOVED, SCHEMAS, Column, Schema, segment_dir_name
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 __all__ = ["RunData", "SegmentData", "load_run"]
 
@@ -75,6 +80,8 @@ class RunData:
         return self._table("removed")
 
     def _table(self, name: str) -> pd.DataFrame:
+        import pandas as pd
+
         parts = []
         for k, segment in sorted(self.segments.items()):
             table = getattr(segment, name)
@@ -144,11 +151,21 @@ def _check_manifest(path: Path, manifest: dict[str, Any]) -> None:
 _PX_REACH = 10
 
 
+def _expected(column: Column, reach: float) -> str:
+    """What a cell of ``column`` must be, as the error says it."""
+    if column.unit == "px":
+        return f"{'an integer' if column.fmt == 'd' else 'a number'} within ±{reach:g} px" + (
+            "" if column.fmt == "d" else " or empty")
+    return {"b": "0 or 1", "d": "an integer"}.get(column.fmt, "a number or empty")
+
+
 def _read_table(path: Path, schema: Schema, image_side: float = math.inf) -> pd.DataFrame:
     """One table, every cell checked against its column's format (else one line naming the file, column and row).
 
     Pixel columns (unit ``px``) must lie within ``_PX_REACH`` times ``image_side`` (the larger image side) of 0.
     """
+    import pandas as pd
+
     if not path.is_file():
         raise InputError(f"{path}: missing (the run folder is incomplete)")
     try:
@@ -174,11 +191,8 @@ def _read_table(path: Path, schema: Schema, image_side: float = math.inf) -> pd.
         bad |= np.abs(values.fillna(0.0)) > reach
         if bad.any():
             row = int(np.flatnonzero(bad.to_numpy())[0])
-            kind = {"b": "0 or 1", "d": "an integer"}.get(column.fmt, "a number or empty")
-            if column.unit == "px":
-                kind = f"{'an integer' if column.fmt == 'd' else 'a number'} within ±{reach:g} px" + (
-                    "" if column.fmt == "d" else " or empty")
-            raise InputError(f"{path}: column {column.name}, row {row + 1}: {cells.iloc[row]!r} is not {kind}")
+            raise InputError(f"{path}: column {column.name}, row {row + 1}: {cells.iloc[row]!r} is not "
+                             f"{_expected(column, reach)}")
         if column.fmt == "b":
             table[column.name] = cells == "1"
         elif column.fmt == "d":
@@ -202,6 +216,8 @@ def load_run(run_dir: str | os.PathLike[str], *, tables: Collection[str] = ("foa
         If the folder is not a pgv run, is not complete, a table is missing or not pgv's, or a field or cell does
         not have its type.
     """
+    import pandas as pd
+
     path = Path(run_dir)
     manifest = require_complete(path)
     _check_manifest(path, manifest)
@@ -216,3 +232,80 @@ def load_run(run_dir: str | os.PathLike[str], *, tables: Collection[str] = ("foa
         )
         segments[k] = SegmentData(k, info, foas, overall, removed)
     return RunData(path, manifest, segments)
+
+
+def read_columns(run_dir: str | os.PathLike[str], table: str, columns: Sequence[str]) -> dict[str, NDArray[Any]]:
+    """Numeric ``columns`` of ``table`` (a file name, e.g. ``"foas.csv"``) of every segment, in segment order.
+
+    The same run, tables and cells as :func:`load_run` reads and checks (its errors, the same sentences), with the
+    ``csv`` module instead of pandas: for a reader that needs a few columns of one table, e.g. the on-target
+    fraction a batch worker computes of the run it has just written.
+
+    Returns
+    -------
+    dict of str to (rows,) ndarray
+        Integer columns as int64, the others as float64 (NaN for an empty cell).
+
+    Raises
+    ------
+    InputError
+        As :func:`load_run`; ValueError for a table or column that is not pgv's, or a text column.
+    """
+    schema = next((s for s in SCHEMAS if s.file_name == table), None)
+    if schema is None:
+        raise ValueError(f"no pgv table {table!r}")
+    wanted = [next((c for c in schema.columns if c.name == name), None) for name in columns]
+    if any(c is None or c.fmt == "s" for c in wanted):
+        raise ValueError(f"{table} has no numeric column among {list(columns)} that is not one: {schema.header}")
+    path = Path(run_dir)
+    manifest = require_complete(path)
+    _check_manifest(path, manifest)
+    side = max(float(manifest["input"]["width"]), float(manifest["input"]["height"]))
+    values: dict[str, list[float]] = {name: [] for name in columns}
+    for info in manifest["segments"]:
+        _read_cells(path / segment_dir_name(int(info["index"])) / table, schema, wanted, side, values)
+    return {c.name: np.array(values[c.name], np.int64 if c.fmt in ("d", "b") else np.float64)  # type: ignore[union-attr]
+            for c in wanted}  # type: ignore[union-attr]
+
+
+def _read_cells(path: Path, schema: Schema, wanted: Sequence[Column | None], image_side: float,
+                values: dict[str, list[float]]) -> None:
+    """:func:`read_columns` of one table file, appended to ``values``; each cell checked as :func:`_read_table`."""
+    if not path.is_file():
+        raise InputError(f"{path}: missing (the run folder is incomplete)")
+    try:
+        with path.open(newline="", encoding="utf-8") as fh:
+            rows = list(csv.reader(fh))
+    except (OSError, UnicodeDecodeError, csv.Error) as exc:
+        raise InputError(f"{path}: unreadable table ({exc})") from None
+    header = rows[0] if rows else []
+    missing = [c for c in schema.header if c not in header]
+    if missing:
+        raise InputError(f"{path}: not a pgv {schema.file_name} (missing columns {', '.join(missing)})")
+    for column in wanted:
+        assert column is not None
+        k = header.index(column.name)
+        reach = _PX_REACH * image_side if column.unit == "px" else math.inf
+        out = values[column.name]
+        for row, record in enumerate(rows[1:]):
+            cell = record[k] if k < len(record) else ""
+            value = _cell_value(cell, column, reach)
+            if value is None:
+                raise InputError(f"{path}: column {column.name}, row {row + 1}: {cell!r} is not "
+                                 f"{_expected(column, reach)}")
+            out.append(value)
+
+
+def _cell_value(cell: str, column: Column, reach: float) -> float | None:
+    """The number in one cell of a numeric column (NaN for an empty float cell), or None if the cell is not valid."""
+    if column.fmt == "b":
+        return {"0": 0.0, "1": 1.0}.get(cell)
+    if cell == "":
+        return None if column.fmt == "d" else math.nan
+    try:
+        value = float(cell)
+    except ValueError:
+        return None
+    if not math.isfinite(value) or abs(value) > reach or (column.fmt == "d" and not value.is_integer()):
+        return None
+    return value

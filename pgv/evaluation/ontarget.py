@@ -80,19 +80,21 @@ def dive_on_target(run_dir: str | os.PathLike[str], video: str | os.PathLike[str
     InputError
         If the run folder or the truth file cannot be read, or the run has frames past the truth's.
     """
+    import numpy as np
+
     from pgv.evaluation.labels import on_target
-    from pgv.reports.runfolder import load_run
+    from pgv.reports.runfolder import read_columns
     from pgv.synthetic.truth import read_truth
 
     truth_path = truth_path_for(Path(video))
     if not truth_path.is_file():
         return None
     truth = read_truth(truth_path)
-    foas = load_run(run_dir, tables=("foas",)).foas
-    if len(foas) == 0:
+    foas = read_columns(run_dir, "foas.csv", ("frame", "x_px", "y_px"))  # no pandas: ~0.25 s a batch worker spares
+    if len(foas["frame"]) == 0:
         return None
     try:
-        inside = on_target(foas["frame"].to_numpy(), foas[["x_px", "y_px"]].to_numpy(float),
+        inside = on_target(foas["frame"], np.column_stack([foas["x_px"], foas["y_px"]]),
                            list(truth.target_polygon_px))
     except ValueError as exc:
         raise InputError(f"{truth_path}: does not fit run {run_dir} ({exc})") from None
