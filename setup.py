@@ -16,7 +16,7 @@ FLAGS = [] if sys.platform == "win32" else [
     "-O3", "-fno-math-errno", "-fno-trapping-math", "-fassociative-math", "-fno-signed-zeros",
 ]
 
-# One C file per topic (perceptibility/csrc/kernels.h lists them); the header is a dependency of each.
+# One C file per topic (perceptibility/csrc/kernels.h lists them); the headers are dependencies of each.
 SOURCES = [
     f"perceptibility/csrc/{name}.c"
     for name in ("module", "superpixels", "maxima", "saliency", "assignment", "matching", "hull", "classify")
@@ -24,7 +24,7 @@ SOURCES = [
 
 setup(ext_modules=[
     Extension(
-        "pgv.perceptibility._kernels", SOURCES, depends=["perceptibility/csrc/kernels.h"], extra_compile_args=FLAGS,
-        optional=True,
+        "pgv.perceptibility._kernels", SOURCES, extra_compile_args=FLAGS, optional=True,
+        depends=["perceptibility/csrc/kernels.h", "perceptibility/csrc/exact_fp.h"],
     ),
 ])

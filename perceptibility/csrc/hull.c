@@ -1,16 +1,8 @@
 /* The convex hull of the FOAs and its centre (pgv.perceptibility.hull), to the bit. */
 #include "kernels.h"
-
-/*
- * The hull's turn test and centroid below must be the float64 operations of hull.py, in its order (the tests hold
- * the two to the bit): no reassociation and no contraction into FMAs in this file, whatever the flags.
- */
-#if defined(__clang__)
-#pragma clang fp reassociate(off)
-#pragma clang fp contract(off)
-#elif defined(__GNUC__)
-#pragma GCC optimize("no-associative-math", "fp-contract=off")
-#endif
+/* The hull's turn test and centroid below are the float64 operations of hull.py, in its order (tests hold the two
+ * to the bit). */
+#include "exact_fp.h"
 
 typedef struct {
     double x, y;

@@ -1,13 +1,7 @@
 /* The tracker's gated matching cost (pgv.perceptibility.tracking.FoaTracker._match). */
 #include "kernels.h"
-
-/* The numpy version's float64 operations, in its order, to the bit: no reassociation, no contraction into FMAs. */
-#if defined(__clang__)
-#pragma clang fp reassociate(off)
-#pragma clang fp contract(off)
-#elif defined(__GNUC__)
-#pragma GCC optimize("no-associative-math", "fp-contract=off")
-#endif
+/* The numpy version's float64 operations, in its order, to the bit. */
+#include "exact_fp.h"
 
 /*
  * gated_cost(colour_a, colour_b, xy_a, xy_b, n, m, colour_factor, colour_scale, position_factor, position_scale,
