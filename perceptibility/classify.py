@@ -72,6 +72,9 @@ EQUAL_RTOL = 1e-9
 #: (10⁴ focal lengths, far outside any image): there its sums of squares stay far from overflow and the rank rule
 #: never applies; beyond it, the numpy SVDs.
 COMPILED_MAX_NORMALIZED = 1e4
+#: ... and at most this many points: its Cauchy–Binet sum costs O(n²) (pairs of rows), the SVDs O(n); measured, the
+#: compiled pass is the faster up to ~1000 points (5 against 10 ms at 800; 74 against 461 µs at pgv's 10).
+COMPILED_MAX_POINTS = 1024
 
 
 @dataclass(frozen=True)
@@ -212,7 +215,7 @@ def _measures(
     two agree to round-off (``tests/test_kernels.py``).
     """
     native = kernels.compiled
-    if native is not None and task == "rot2" and len(points):
+    if native is not None and task == "rot2" and 0 < len(points) <= COMPILED_MAX_POINTS:
         if depths is not None:  # not used by rot2, but validated, as interaction_matrix does
             as_depths(depths, len(points))
         normalized = np.ascontiguousarray(camera.to_normalized(points))

@@ -439,6 +439,20 @@ def test_rot2_points_beyond_the_bound_take_the_numpy_path(monkeypatch):
 
 
 @pytest.mark.usefixtures("native")
+def test_rot2_sets_of_more_points_than_the_bound_take_the_numpy_path(monkeypatch):
+    from pgv.perceptibility.classify import COMPILED_MAX_POINTS, classify_vertices
+
+    camera = _camera()
+    points = np.random.default_rng(2).random((COMPILED_MAX_POINTS + 1, 2)) * [1280, 720]
+    got = classify_vertices(points, camera, "contribution")
+    monkeypatch.setattr(kernels, "compiled", None)
+    want = classify_vertices(points, camera, "contribution")
+    for name in ("individual", "perceptibility_without", "vertices", "removed", "centre"):
+        assert getattr(got, name).tobytes() == getattr(want, name).tobytes()
+    assert got.overall == want.overall
+
+
+@pytest.mark.usefixtures("native")
 def test_rot2_classification_validates_depths_it_does_not_use():
     from pgv.perceptibility.classify import classify_vertices
 
