@@ -54,7 +54,8 @@ def hull_vertices(points_px: ArrayLike) -> NDArray[np.intp]:
     ValueError
         If ``points_px`` is not ``(n, 2)`` or not finite.
     """
-    return hull_vertices_and_centre(points_px)[0]
+    points = as_points(points_px)
+    return _vertices(points) if kernels.compiled is None or len(points) == 0 else _compiled(points)[0]
 
 
 def hull_centre(points_px: ArrayLike) -> NDArray[np.float64]:
@@ -98,16 +99,10 @@ def hull_vertices_and_centre(points_px: ArrayLike) -> tuple[NDArray[np.intp], ND
         As :func:`hull_vertices`.
     """
     points = as_points(points_px)
-    native = kernels.compiled
-    if native is None or len(points) == 0:
+    if kernels.compiled is None or len(points) == 0:
         vertices = _vertices(points)
         return vertices, polygon_centre(points, vertices)
-    points = np.ascontiguousarray(points)
-    found, centre = np.empty(len(points), np.int64), np.empty(2)
-    n_vertices = native.hull(points, len(points), COLLINEAR_RTOL, found, centre)
-    if n_vertices == 0:
-        return np.zeros(0, dtype=np.intp), points.mean(axis=0)
-    return found[:n_vertices].astype(np.intp), centre
+    return _compiled(points)
 
 
 def polygon_centre(points: NDArray[np.float64], vertices: NDArray[np.intp]) -> NDArray[np.float64]:
@@ -140,6 +135,17 @@ def polygon_centre(points: NDArray[np.float64], vertices: NDArray[np.intp]) -> N
     sum_y = np.array([(yi + yn) * c for yi, yn, c in zip(y, y_next, cross, strict=True)]).sum()
     area3 = 3.0 * np.array(cross).sum()  # 3 x (twice the signed area)
     return np.array([ox + sum_x / area3, oy + sum_y / area3])
+
+
+def _compiled(points: NDArray[np.float64]) -> tuple[NDArray[np.intp], NDArray[np.float64]]:
+    """:func:`hull_vertices_and_centre` of validated, non-empty ``(n, 2)`` points by the compiled loops
+    (``csrc/hull.c``: this module's algorithm and float64 operations, the same vertices and centre to the bit)."""
+    points = np.ascontiguousarray(points)
+    found, centre = np.empty(len(points), np.int64), np.empty(2)
+    n_vertices = kernels.compiled.hull(points, len(points), COLLINEAR_RTOL, found, centre)  # type: ignore[union-attr]
+    if n_vertices == 0:
+        return np.zeros(0, dtype=np.intp), points.mean(axis=0)
+    return found[:n_vertices].astype(np.intp), centre
 
 
 def _vertices(points: NDArray[np.float64]) -> NDArray[np.intp]:

@@ -26,7 +26,7 @@ from pgv.reports.tables import FOAS, OVERALL, REMOVED, SCHEMAS, Column, Schema, 
 if TYPE_CHECKING:
     import pandas as pd
 
-__all__ = ["RunData", "SegmentData", "load_run"]
+__all__ = ["RunData", "SegmentData", "load_run", "read_columns"]
 
 
 @dataclass(frozen=True)
@@ -237,9 +237,10 @@ def load_run(run_dir: str | os.PathLike[str], *, tables: Collection[str] = ("foa
 def read_columns(run_dir: str | os.PathLike[str], table: str, columns: Sequence[str]) -> dict[str, NDArray[Any]]:
     """Numeric ``columns`` of ``table`` (a file name, e.g. ``"foas.csv"``) of every segment, in segment order.
 
-    The same run, tables and cells as :func:`load_run` reads and checks (its errors, the same sentences), with the
-    ``csv`` module instead of pandas: for a reader that needs a few columns of one table, e.g. the on-target
-    fraction a batch worker computes of the run it has just written.
+    The same run and tables as :func:`load_run` reads, with its checks of the manifest, of each table's header and
+    of every cell of these columns (the same sentences), by the ``csv`` module instead of pandas: for a reader that
+    needs a few columns of one table, e.g. the on-target fraction a batch worker computes of the run it has just
+    written. An empty table or a row with more cells than the header is an unreadable table.
 
     Returns
     -------
@@ -254,9 +255,11 @@ def read_columns(run_dir: str | os.PathLike[str], table: str, columns: Sequence[
     schema = next((s for s in SCHEMAS if s.file_name == table), None)
     if schema is None:
         raise ValueError(f"no pgv table {table!r}")
-    wanted = [next((c for c in schema.columns if c.name == name), None) for name in columns]
-    if any(c is None or c.fmt == "s" for c in wanted):
-        raise ValueError(f"{table} has no numeric column among {list(columns)} that is not one: {schema.header}")
+    by_name = {c.name: c for c in schema.columns}
+    others = [name for name in columns if name not in by_name or by_name[name].fmt == "s"]
+    if others:
+        raise ValueError(f"{table}: {others} are not numeric columns of it ({', '.join(schema.header)})")
+    wanted = [by_name[name] for name in columns]
     path = Path(run_dir)
     manifest = require_complete(path)
     _check_manifest(path, manifest)
@@ -264,11 +267,10 @@ def read_columns(run_dir: str | os.PathLike[str], table: str, columns: Sequence[
     values: dict[str, list[float]] = {name: [] for name in columns}
     for info in manifest["segments"]:
         _read_cells(path / segment_dir_name(int(info["index"])) / table, schema, wanted, side, values)
-    return {c.name: np.array(values[c.name], np.int64 if c.fmt in ("d", "b") else np.float64)  # type: ignore[union-attr]
-            for c in wanted}  # type: ignore[union-attr]
+    return {c.name: np.array(values[c.name], np.int64 if c.fmt in ("d", "b") else np.float64) for c in wanted}
 
 
-def _read_cells(path: Path, schema: Schema, wanted: Sequence[Column | None], image_side: float,
+def _read_cells(path: Path, schema: Schema, wanted: Sequence[Column], image_side: float,
                 values: dict[str, list[float]]) -> None:
     """:func:`read_columns` of one table file, appended to ``values``; each cell checked as :func:`_read_table`."""
     if not path.is_file():
@@ -278,12 +280,17 @@ def _read_cells(path: Path, schema: Schema, wanted: Sequence[Column | None], ima
             rows = list(csv.reader(fh))
     except (OSError, UnicodeDecodeError, csv.Error) as exc:
         raise InputError(f"{path}: unreadable table ({exc})") from None
-    header = rows[0] if rows else []
+    if not rows:
+        raise InputError(f"{path}: unreadable table (no header)")
+    header = rows[0]
+    long = next((k for k, record in enumerate(rows[1:]) if len(record) > len(header)), None)
+    if long is not None:
+        raise InputError(f"{path}: unreadable table (row {long + 1} has {len(rows[long + 1])} cells, the header "
+                         f"{len(header)})")
     missing = [c for c in schema.header if c not in header]
     if missing:
         raise InputError(f"{path}: not a pgv {schema.file_name} (missing columns {', '.join(missing)})")
     for column in wanted:
-        assert column is not None
         k = header.index(column.name)
         reach = _PX_REACH * image_side if column.unit == "px" else math.inf
         out = values[column.name]

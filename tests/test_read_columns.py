@@ -49,6 +49,22 @@ def test_a_tampered_cell_is_load_runs_sentence(pristine, tmp_path, column, value
     assert str(got.value) == str(expected.value)
 
 
+def test_an_empty_or_ragged_table_is_unreadable(pristine, tmp_path):
+    run = tmp_path / "run"
+    shutil.copytree(pristine, run)
+    table = run / "segment_2" / "foas.csv"
+    lines = table.read_bytes().decode("utf-8").split("\r\n")
+    lines[1] += ",9"  # one cell more than the header on the first row
+    table.write_text("\r\n".join(lines), encoding="utf-8", newline="")
+    with pytest.raises(InputError, match=r"foas.csv: unreadable table \(row 1 has"):
+        read_columns(run, "foas.csv", COLUMNS)
+    table.write_text("", encoding="utf-8")
+    with pytest.raises(InputError, match="unreadable table"):
+        read_columns(run, "foas.csv", COLUMNS)
+    with pytest.raises(InputError, match="unreadable table"):
+        load_run(run, tables=("foas",))
+
+
 def test_missing_tables_and_columns_and_unknown_names(pristine, tmp_path):
     run = tmp_path / "run"
     shutil.copytree(pristine, run)
@@ -57,7 +73,7 @@ def test_missing_tables_and_columns_and_unknown_names(pristine, tmp_path):
         read_columns(run, "foas.csv", ("frame",))
     with pytest.raises(ValueError, match="no pgv table"):
         read_columns(pristine, "nothing.csv", ("frame",))
-    with pytest.raises(ValueError, match="numeric column"):
+    with pytest.raises(ValueError, match="not numeric columns"):
         read_columns(pristine, "overall.csv", ("status",))
 
 
