@@ -17,11 +17,10 @@ shifted to lie inside the image, so the mask follows the tracked target instead 
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-
-import numpy as np
 
 from pgv.perceptibility.params import MaskParams
 
@@ -134,8 +133,8 @@ class MaskSchedule:
 
     def segment_of(self, frame: int) -> Segment:
         """The segment that contains ``frame`` (frames outside the range clamp to the first/last segment)."""
-        starts = np.array([s.first_frame for s in self.segments])
-        return self.segments[max(0, int(np.searchsorted(starts, frame, side="right")) - 1)]
+        starts = [s.first_frame for s in self.segments]  # a few segments: bisect, as np.searchsorted(side="right")
+        return self.segments[max(0, bisect.bisect_right(starts, frame) - 1)]
 
     def scale_at(self, frame: int) -> float:
         """Mask scale at ``frame``."""
