@@ -382,6 +382,24 @@ def test_rot2_classification_is_the_numpy_versions(monkeypatch):
     assert vertices_seen > 128
 
 
+@pytest.mark.usefixtures("native")
+def test_rot2_classification_with_non_square_pixels_and_an_offset_centre(monkeypatch):
+    # fx != fy and a principal point off the image centre: the closed forms take both focal lengths.
+    from pgv.perceptibility.camera import Camera
+    from pgv.perceptibility.classify import classify_vertices
+
+    camera = Camera(1280, 720, 900.0, fy=650.0, cx=600.0, cy=380.0)
+    sets = [points for _, points in _point_sets(31, 500)]
+    compiled = [classify_vertices(points, camera, "paper") for points in sets]
+    monkeypatch.setattr(kernels, "compiled", None)
+    for points, got in zip(sets, compiled, strict=True):
+        want = classify_vertices(points, camera, "paper")
+        np.testing.assert_array_equal(got.removed, want.removed)
+        assert got.centre.tobytes() == want.centre.tobytes()
+        np.testing.assert_allclose(got.individual, want.individual, rtol=1e-9, atol=0)
+        np.testing.assert_allclose(got.perceptibility_without, want.perceptibility_without, rtol=1e-9, atol=0)
+
+
 def _exact_omega(normalized, fx, fy, leave_out=None):
     """sqrt(det(JᵀJ)) of the rot2 rows of exactly these normalized coordinates, in rational arithmetic."""
     from fractions import Fraction
