@@ -30,7 +30,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from pgv.perceptibility import kernels, params
 from pgv.perceptibility.camera import Camera
-from pgv.perceptibility.hull import COLLINEAR_RTOL, hull_vertices_and_centre
+from pgv.perceptibility.hull import hull_vertices_and_centre
 from pgv.perceptibility.jacobian import as_depths, as_points, interaction_matrix
 from pgv.perceptibility.measure import (
     RANK_RTOL,
@@ -206,33 +206,26 @@ def _measures(
     without : (V,) ndarray, float
         ``ω₋ⱼ`` for each vertex (step 2).
 
-    Under ``rot2`` and with the compiled loops (:mod:`pgv.perceptibility.kernels`), one compiled pass computes them
-    all from the closed forms of the 2 × 2 blocks (``|det J_rot| = fx·fy·(1 + x² + y²)``, Eq. 3) and Cauchy–Binet's
-    ``det(JᵀJ)`` = the sum of the squared 2 × 2 minors of ``J``; the hull and its centre by the float64 operations
-    of :mod:`pgv.perceptibility.hull`, to the bit. Otherwise one interaction matrix serves the individual, overall
+    The hull is :func:`pgv.perceptibility.hull.hull_vertices_and_centre`'s. Under ``rot2`` and with the compiled
+    loops (:mod:`pgv.perceptibility.kernels`), one compiled pass computes the perceptibilities from the closed forms
+    of the 2 × 2 blocks (``|det J_rot| = fx·fy·(1 + x² + y²)``, Eq. 3) and Cauchy–Binet's ``det(JᵀJ)`` = the sum of
+    the squared 2 × 2 minors of ``J``. Otherwise one interaction matrix serves the individual, overall
     and leave-one-out perceptibilities (the same numbers as ``individual_perceptibility``, ``overall_perceptibility``
     and ``leave_one_out``, which would each build it again), by the SVDs of :mod:`pgv.perceptibility.measure`. The
     two agree to round-off (``tests/test_kernels.py``).
     """
+    vertices, centre = hull_vertices_and_centre(points)
     native = kernels.compiled
     if native is not None and task == "rot2" and 0 < len(points) <= COMPILED_MAX_POINTS:
         if depths is not None:  # not used by rot2, but validated, as interaction_matrix does
             as_depths(depths, len(points))
         normalized = np.ascontiguousarray(camera.to_normalized(points))
         if float(np.abs(normalized).max()) <= COMPILED_MAX_NORMALIZED:
-            n = len(points)
-            individual, without = np.empty(n), np.empty(n)
-            vertices, centre = np.empty(n, np.int64), np.full(2, np.nan)
-            overall, n_vertices = native.classify_rot2(
-                np.ascontiguousarray(points), normalized, n, float(camera.fx), float(camera.fy), COLLINEAR_RTOL,
-                RANK_RTOL, individual, vertices, without, centre,
-            )
-            if n_vertices == 0:
-                centre = points.mean(axis=0)
-            return (individual, float(overall), vertices[:n_vertices].astype(np.intp), centre,
-                    without[:n_vertices])
+            individual, without = np.empty(len(points)), np.empty(len(vertices))
+            overall = native.classify_rot2(normalized, len(points), float(camera.fx), float(camera.fy), RANK_RTOL,
+                                           vertices.astype(np.int64), len(vertices), individual, without)
+            return individual, float(overall), vertices, centre, without
     J = interaction_matrix(points, camera, task, depths)
-    vertices, centre = hull_vertices_and_centre(points)
     without = leave_one_out_from_jacobian(J, vertices) if len(vertices) else np.zeros(0)
     return individual_from_jacobian(J), overall_from_jacobian(J), vertices, centre, without
 

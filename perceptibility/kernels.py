@@ -36,7 +36,7 @@ KERNELS_VARIABLE = "PGV_KERNELS"
 IMPLEMENTATIONS = ("compiled", "numpy")
 
 # The version the Python side expects of the extension: an extension built from an older source is not used.
-_VERSION = 5
+_VERSION = 6
 
 
 def _load() -> ModuleType | None:

@@ -500,14 +500,18 @@ def test_hull_refuses_bad_sizes(native):
 
 
 def test_classify_rot2_refuses_bad_sizes(native):
-    points = np.zeros((4, 2))
-    out = [np.empty(4), np.empty(4, np.int64), np.empty(4), np.empty(2)]
+    xy, vertices = np.zeros((4, 2)), np.array([0, 1, 2], np.int64)
+    individual, without = np.empty(4), np.empty(3)
     with pytest.raises(ValueError, match="normalized"):
-        native.classify_rot2(points, np.zeros((3, 2)), 4, 1000.0, 1000.0, 1e-9, 1e-12, *out)
+        native.classify_rot2(np.zeros((3, 2)), 4, 1e3, 1e3, 1e-12, vertices, 3, individual, without)
     with pytest.raises(ValueError, match="vertices"):
-        native.classify_rot2(points, points, 4, 1e3, 1e3, 1e-9, 1e-12, out[0], np.empty(3, np.int64), out[2], out[3])
+        native.classify_rot2(xy, 4, 1e3, 1e3, 1e-12, vertices[:2], 3, individual, without)
+    with pytest.raises(ValueError, match="without"):
+        native.classify_rot2(xy, 4, 1e3, 1e3, 1e-12, vertices, 3, individual, np.empty(4))
     with pytest.raises(ValueError, match="n >= 0"):
-        native.classify_rot2(points, points, -1, 1000.0, 1000.0, 1e-9, 1e-12, *out)
+        native.classify_rot2(xy, -1, 1e3, 1e3, 1e-12, vertices, 3, individual, without)
+    with pytest.raises(ValueError, match="outside"):
+        native.classify_rot2(xy, 4, 1e3, 1e3, 1e-12, np.array([0, 1, 4], np.int64), 3, individual, without)
 
 
 # --- the tracker's gated matching cost (gated_cost) -----------------------------------------------------------------

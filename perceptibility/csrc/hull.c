@@ -61,9 +61,9 @@ static Py_ssize_t chain(const double *p, const Py_ssize_t *order, Py_ssize_t n, 
     return len;
 }
 
-/* hull._vertices of n >= 0 points (n, 2): the hull's vertices into `vertices` (room for n), counter-clockwise on the image from the leftmost (topmost of
- * those); returns their number, 0 for a degenerate hull, -1 when out of memory. */
-Py_ssize_t pgv_hull_vertices(const double *p, Py_ssize_t n, double rtol, int64_t *vertices) {
+/* hull._vertices of n >= 0 points (n, 2): the hull's vertices into `vertices` (room for n), counter-clockwise on the
+ * image from the leftmost (topmost of those); returns their number, 0 for a degenerate hull, -1 when out of memory. */
+static Py_ssize_t hull_vertices(const double *p, Py_ssize_t n, double rtol, int64_t *vertices) {
     sorted_point *sorted = (sorted_point *)malloc((size_t)(n + 1) * sizeof(sorted_point));
     Py_ssize_t *work = (Py_ssize_t *)malloc((size_t)(4 * n + 2) * sizeof(Py_ssize_t));
     if (sorted == NULL || work == NULL) {
@@ -105,7 +105,7 @@ Py_ssize_t pgv_hull_vertices(const double *p, Py_ssize_t n, double rtol, int64_t
 }
 
 /* hull.polygon_centre: the shoelace centroid relative to the first vertex, the three sums numpy's. -1 on no memory. */
-int pgv_polygon_centre(const double *p, const int64_t *vertices, Py_ssize_t nv, double *centre) {
+static int polygon_centre(const double *p, const int64_t *vertices, Py_ssize_t nv, double *centre) {
     double *terms = (double *)malloc((size_t)(3 * nv) * sizeof(double));
     if (terms == NULL) return -1;
     double *tx = terms, *ty = terms + nv, *cross = terms + 2 * nv;
@@ -153,8 +153,8 @@ PyObject *pgv_hull(PyObject *self, PyObject *args) {
     Py_ssize_t nv = 0;
     int failed = 0;
     Py_BEGIN_ALLOW_THREADS
-    nv = n >= 3 ? pgv_hull_vertices(p, n, rtol, vertices) : 0;
-    if (nv < 0 || (nv > 0 && pgv_polygon_centre(p, vertices, nv, (double *)cen_b.buf) < 0))
+    nv = n >= 3 ? hull_vertices(p, n, rtol, vertices) : 0;
+    if (nv < 0 || (nv > 0 && polygon_centre(p, vertices, nv, (double *)cen_b.buf) < 0))
         failed = 1;
     Py_END_ALLOW_THREADS
     if (failed) {

@@ -2,7 +2,8 @@
  * The compiled per-frame passes of pgv's method (pgv.perceptibility._kernels), declared for module.c; one source
  * file per topic: superpixels.c (SLIC's local k-means), maxima.c (the local maxima of Itti's N(.) and its factor),
  * saliency.c (the centre-surround pass of the saliency map), assignment.c (the tracker's linear assignment),
- * matching.c (the tracker's gated matching cost), hull.c (the hull of the FOAs and its centre), classify.c (the classification of the FOAs under the rot2 task).
+ * matching.c (the tracker's gated matching cost), hull.c (the hull of the FOAs and its centre), classify.c (the
+ * perceptibilities of the rot2 classification).
  */
 #ifndef PGV_KERNELS_H
 #define PGV_KERNELS_H
@@ -16,7 +17,7 @@
 #include <string.h>
 
 /* Version of the module's interface, checked by pgv.perceptibility.kernels. */
-#define PGV_KERNELS_VERSION 5
+#define PGV_KERNELS_VERSION 6
 
 /* 0 when the buffer holds exactly `expected` bytes; else -1 with a ValueError naming it. */
 int pgv_check_size(const Py_buffer *buffer, Py_ssize_t expected, const char *name);
@@ -24,10 +25,6 @@ int pgv_check_size(const Py_buffer *buffer, Py_ssize_t expected, const char *nam
 /* maxima.c: what N(.) needs of one (h, w) map, and its factor (used by saliency.c too). */
 void pgv_map_maxima(const float *map, Py_ssize_t h, Py_ssize_t w, double threshold, const float *none, double *out);
 float pgv_normalization_factor(const double *found);
-
-/* hull.c: the hull's vertices (-1: out of memory) and its polygon centre (-1: out of memory), as hull.py's. */
-Py_ssize_t pgv_hull_vertices(const double *points, Py_ssize_t n, double rtol, int64_t *vertices);
-int pgv_polygon_centre(const double *points, const int64_t *vertices, Py_ssize_t nv, double *centre);
 
 PyObject *pgv_local_kmeans(PyObject *self, PyObject *args);
 PyObject *pgv_normalization_sums(PyObject *self, PyObject *args);

@@ -15,8 +15,8 @@
  *                        augmenting path algorithm, the same pairs.
  *   gated_cost           the tracker's matching cost of every FOA and candidate, gated (tracking.FoaTracker._match).
  *   hull                 the convex hull of the FOAs and its centre (pgv.perceptibility.hull), to the bit.
- *   classify_rot2        what the classification needs of the FOAs under the rot2 task (classify.classify_vertices):
- *                        individual and overall perceptibility, the hull, its centre and the leave-one-out values.
+ *   classify_rot2        the perceptibilities the classification needs of the FOAs under the rot2 task
+ *                        (classify.classify_vertices): individual, overall and leave-one-out.
  *
  * The numpy versions are batched matrix products, morphology and small OpenCV calls: at the attention resolution
  * (~128 x 72 px) their time is mostly the per-call cost of ~60 numpy and OpenCV calls a frame. Here each is one
@@ -56,8 +56,8 @@ static PyMethodDef methods[] = {
      "hull(points, n, collinear_rtol, vertices, centre): the convex hull's vertices and polygon centre of n points, "
      "as pgv.perceptibility.hull's; returns the number of vertices."},
     {"classify_rot2", pgv_classify_rot2, METH_VARARGS,
-     "classify_rot2(points, normalized, n, fx, fy, collinear_rtol, rank_rtol, individual, vertices, without, centre): "
-     "the rot2 classification's perceptibilities, hull and centre of n points; returns (overall, n_vertices) (see "
+     "classify_rot2(normalized, n, fx, fy, rank_rtol, vertices, n_vertices, individual, without): the rot2 "
+     "classification's perceptibilities of n points and of each hull vertex left out; returns the overall one (see "
      "pgv.perceptibility.classify)."},
     {NULL, NULL, 0, NULL},
 };
