@@ -8,10 +8,14 @@ DEMO_RUN := pgv-runs/reef_approach
 
 .PHONY: test demo lint bench clean browser
 
+# The editable installation leaves pgv's bytecode to the first import, which never writes it where
+# PYTHONDONTWRITEBYTECODE is set (then every command compiled pgv's modules again, ~50 ms of its start-up):
+# compileall writes it whatever that says, as `pip install .` does for a regular installation.
 $(STAMP): pyproject.toml setup.py $(wildcard perceptibility/csrc/*)
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[test]'
+	$(BIN)/python -m compileall -q pgv cli perceptibility reports >/dev/null
 	touch $(STAMP)
 
 lint: $(STAMP)

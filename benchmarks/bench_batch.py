@@ -31,6 +31,8 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+from bytecode import ensure_bytecode
+
 N_RENDERED, SIZE = 2, "640x360"
 TARGET_SPEEDUP = 1.7
 TARGET_RERUN_S = 1.0
@@ -78,6 +80,7 @@ def main() -> int:
     parser.add_argument("--duration", type=float, default=10.0, help="length of each dive, seconds (default 10)")
     parser.add_argument("--rounds", type=int, default=3, help="alternating rounds (default 3)")
     args = parser.parse_args()
+    ensure_bytecode()
     print(f"pgv batch: {args.dives} dives of {args.duration:g} s at {SIZE} ({N_RENDERED} rendered, the others "
           f"copies), {os.cpu_count()} CPUs, {args.rounds} alternating rounds")
     with tempfile.TemporaryDirectory(prefix="pgv-bench-batch-") as tmp:

@@ -20,6 +20,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from bytecode import ensure_bytecode
 from dive_cache import DEFAULT_CACHE, cached_dive
 
 #: design §12: peak RSS on the longer dive at most this multiple of the shorter one's.
@@ -48,6 +49,7 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=3, help="dive seed (default 3)")
     parser.add_argument("--cache", type=Path, default=DEFAULT_CACHE, help=f"dive cache (default {DEFAULT_CACHE})")
     args = parser.parse_args()
+    ensure_bytecode()
     width, height = (int(v) for v in args.size.lower().split("x"))
     short, _ = cached_dive(width, height, args.short, fps=args.fps, seed=args.seed, cache=args.cache)
     long, _ = cached_dive(width, height, args.short * args.factor, fps=args.fps, seed=args.seed, cache=args.cache)

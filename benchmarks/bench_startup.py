@@ -25,6 +25,8 @@ import sys
 import time
 from pathlib import Path
 
+from bytecode import ensure_bytecode
+
 HEAVY = ("numpy", "cv2", "scipy", "pandas", "matplotlib", "dask", "skimage")
 
 
@@ -63,8 +65,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=15, help="rounds of all commands (default 15)")
     args = parser.parse_args(argv)
+    ensure_bytecode()
     commands = _commands()
-    for cmd in commands.values():  # warm the file cache and the bytecode
+    for cmd in commands.values():  # warm the file cache
         _time(cmd)
     times: dict[str, list[float]] = {name: [] for name in commands}
     for _ in range(args.rounds):

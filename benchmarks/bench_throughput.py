@@ -56,6 +56,7 @@ from typing import Any
 
 import cv2
 import numpy as np
+from bytecode import ensure_bytecode
 from dive_cache import DEFAULT_CACHE, cached_dive, cached_long_clip
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -428,6 +429,8 @@ def main() -> None:
     args = parser.parse_args()
     if args.rounds < 1:
         parser.error("--rounds must be >= 1")
+    for python in filter(None, (sys.executable, args.baseline_python)):  # time the code, not its compilation
+        ensure_bytecode(python)
     results = run(args)
     before = json.loads(args.before.read_text()) if args.before else None
     print(report(results, before))
