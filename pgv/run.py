@@ -524,6 +524,10 @@ def _frames_ahead(source: VideoSource, analyzer: Analyzer, *, prefetch: str) -> 
         return in_turn
     if prefetch == "thread" or not fork_available() or (prefetch == "auto" and not alone):
         return Prefetcher(in_turn)
+    # PyAV imported here, before the fork, not in the child: a batch worker's later decoding processes inherit it
+    # instead of each importing it again (~65 ms on their critical path: the analysis waits for the first frame).
+    import av  # noqa: F401
+
     attended = 0
     start_threads = final_threads = _cpus()
     probe_decode_s = 0.0  # decoding of the probe frames, when they are decoded again
