@@ -11,6 +11,12 @@ each measurement seconds from the others of its video, so that load from other p
   them (``VideoSource.yuv_frames``), without the conversion of every frame to BGR that decode-only includes;
 * **decode process**: the same in a fresh ``python`` process, from its start to its exit (interpreter, ``import
   cv2``, decode): the baseline of a whole command that does nothing but decode;
+* **ceilings** (not baselines): a fresh ``python`` that decodes every frame to the codec's planes with PyAV and
+  FFmpeg's default threads (one per CPU), nothing else, from process start to exit; once importing only PyAV
+  (**decoder ceiling**), once importing first the stack every analysis of pgv's loads, numpy, OpenCV and PyAV
+  (**stack ceiling**). A command that decodes every frame in such a process is not faster than the ceiling (pgv's
+  decoding is this, and its analysis adds its own work), so a target above the stack ceiling cannot be met on the
+  machine by any analysis made with pgv's dependencies, however cheap;
 * **pgv command**: ``python -m pgv analyze VIDEO --out RUN --force --quiet`` from process start to exit, as a user
   runs it (start-up, imports, hashing, decoding, analysis, tables, commit); and **pgv internal**, the frames over
   the run's own ``total_s`` (``run.json``: from claiming the run folder to the last table committed);
@@ -27,8 +33,9 @@ each measurement seconds from the others of its video, so that load from other p
 
 It prints, per video, each one's frames/s (median over the rounds) and the median of the per-round ratios: command /
 decode (targets: >= 0.8 on the generated dive, >= 0.6 on real clips at least 1280 px wide), command / decode process,
-internal / decode and, for the generated dive, internal / KLT (design §12: >= 1.0); where the time goes, per stage, in
-the round with the median command time (from ``run.json``); and the accuracy of the analysis on the generated dive
+the ceiling / decode (a target above it is marked), internal / decode and, for the generated dive, internal / KLT
+(design §12: >= 1.0); where the time goes, per stage, in the round with the median command time (from ``run.json``);
+and the accuracy of the analysis on the generated dive
 and on the bundled sample (on-target fraction and median 10-frame drift per segment; acceptance: segments 2 and 3 at
 least 90% and at most 3 px). ``--baseline-python`` also times, in the same rounds, the command of the pgv installed
 for another interpreter (the code before a change, in its own checkout and environment): before and after under the
@@ -96,6 +103,18 @@ while capture.grab():
     frames += 1
 print(frames)
 """
+_PLANES_SCRIPT = """
+import sys, av
+with av.open(sys.argv[1]) as container:
+    stream = container.streams.video[0]
+    stream.thread_type = "AUTO"
+    frames = 0
+    for frame in container.decode(stream):
+        frame.planes
+        frames += 1
+print(frames)
+"""
+_STACK_SCRIPT = "import numpy, cv2\n" + _PLANES_SCRIPT
 
 
 def measure_decode(video: Path) -> tuple[int, float]:
@@ -122,10 +141,11 @@ def measure_decode_planes(video: Path) -> tuple[int, float]:
     return frames, time.perf_counter() - start
 
 
-def measure_decode_process(video: Path) -> tuple[int, float]:
-    """Frames and seconds, process start to exit, of a fresh interpreter that imports cv2 and decodes ``video``."""
+def measure_decode_process(video: Path, script: str = _DECODE_SCRIPT) -> tuple[int, float]:
+    """Frames and seconds, process start to exit, of a fresh interpreter that imports cv2 and decodes ``video``
+    (``script``: :data:`_PLANES_SCRIPT` and :data:`_STACK_SCRIPT` decode to planes with PyAV, the ceilings)."""
     start = time.perf_counter()
-    out = subprocess.run([sys.executable, "-c", _DECODE_SCRIPT, str(video)], capture_output=True, text=True,
+    out = subprocess.run([sys.executable, "-c", script, str(video)], capture_output=True, text=True,
                          check=True).stdout
     return int(out.split()[-1]), time.perf_counter() - start
 
@@ -257,6 +277,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                 n_decode, s_decode = measure_decode(path)
                 n_planes, s_planes = measure_decode_planes(path)
                 n_process, s_process = measure_decode_process(path)
+                n_ceiling, s_ceiling = measure_decode_process(path, _PLANES_SCRIPT)
+                n_stack, s_stack = measure_decode_process(path, _STACK_SCRIPT)
                 old_first = args.baseline_python and k % 2 == 1  # alternate which command goes first
                 if old_first:
                     baseline = measure_command(path, Path(tmp) / f"{path.stem}_{k}_baseline", args.baseline_python)
@@ -265,6 +287,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                     "decode_fps": n_decode / s_decode,
                     "planes_fps": n_planes / s_planes,
                     "decode_process_fps": n_process / s_process,
+                    "ceiling_fps": n_ceiling / s_ceiling,
+                    "stack_ceiling_fps": n_stack / s_stack,
                     "command_fps": n_pgv / s_pgv,
                     "internal_fps": n_pgv / manifest["timings"]["total_s"],
                     "frames": n_pgv,
@@ -302,6 +326,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                     r["command_fps"] / r["decode_process_fps"] for r in rows
                 ),
                 "internal_vs_decode": statistics.median(r["internal_fps"] / r["decode_fps"] for r in rows),
+                "ceiling_vs_decode": statistics.median(r["ceiling_fps"] / r["decode_fps"] for r in rows),
+                "stack_ceiling_vs_decode": statistics.median(r["stack_ceiling_fps"] / r["decode_fps"] for r in rows),
                 "outside_run_s": statistics.median(r["outside_run_s"] for r in rows),
                 "stages_ms": _stages_ms(manifests[name][median_round]),
                 "prefetch": manifests[name][median_round].get("prefetch", {}),
@@ -336,10 +362,13 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     }
 
 
-def _verdict(value: float, target: float | None) -> str:
+def _verdict(value: float, target: float | None, ceiling: float | None = None) -> str:
     if target is None:
         return f"{value:.2f} (no target: narrower than {REAL_MIN_WIDTH} px)"
-    return f"{value:.2f} (target >= {target:.2f}: {'met' if value >= target else 'MISSED'})"
+    verdict = f"{value:.2f} (target >= {target:.2f}: {'met' if value >= target else 'MISSED'}"
+    if ceiling is not None and ceiling < target:
+        verdict += f"; above the stack ceiling {ceiling:.2f}: not reachable here"
+    return verdict + ")"
 
 
 def report(results: dict[str, Any], before: dict[str, Any] | None) -> str:
@@ -363,8 +392,12 @@ def report(results: dict[str, Any], before: dict[str, Any] | None) -> str:
         lines += [
             f"  {'median':>6} {v['decode_fps']:8.1f} {v['decode_process_fps']:12.1f} {v['command_fps']:8.1f} "
             f"{v['internal_fps']:9.1f} {v['command_vs_decode']:11.2f}   (frames/s)",
-            f"  command / decode:         {_verdict(v['command_vs_decode'], v['target'])}",
+            f"  command / decode:         "
+            f"{_verdict(v['command_vs_decode'], v['target'], v.get('stack_ceiling_vs_decode'))}",
             f"  command / decode process: {v['command_vs_decode_process']:.2f}",
+            f"  ceilings, a process that decodes to planes (PyAV, all threads) and does nothing else: importing "
+            f"only PyAV {v['ceiling_fps']:.1f} frames/s, {v['ceiling_vs_decode']:.2f}x decode-only; importing "
+            f"numpy, OpenCV and PyAV {v['stack_ceiling_fps']:.1f} frames/s, {v['stack_ceiling_vs_decode']:.2f}x",
             f"  pgv's own decoding (PyAV, YUV planes, no BGR): {v['planes_fps']:.1f} frames/s, "
             f"{v['planes_fps'] / v['decode_fps']:.2f}x decode-only",
             f"  internal / decode:        {v['internal_vs_decode']:.2f}",
