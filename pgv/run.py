@@ -524,11 +524,6 @@ def _frames_ahead(source: VideoSource, analyzer: Analyzer, *, prefetch: str) -> 
         return in_turn
     if prefetch == "thread" or not fork_available() or (prefetch == "auto" and not alone):
         return Prefetcher(in_turn)
-    # PyAV imported here, before the fork, not in the child: in a process that analyzes several videos (the Python
-    # API, a notebook) the later decoding processes inherit it instead of each importing it again (~40-65 ms on the
-    # critical path: the analysis waits for the first frame). Batch workers do not fork (prefetch="none").
-    import av  # noqa: F401
-
     attended = 0
     start_threads = final_threads = _cpus()
     probe_decode_s = 0.0  # decoding of the probe frames, when they are decoded again
