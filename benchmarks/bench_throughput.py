@@ -33,14 +33,14 @@ each measurement seconds from the others of its video, so that load from other p
 
 It prints, per video, each one's frames/s (median over the rounds) and the median of the per-round ratios: command /
 decode (targets: >= 0.8 on the generated dive, >= 0.6 on real clips at least 1280 px wide), command / decode process,
-the ceiling / decode (a target above it is marked), internal / decode and, for the generated dive, internal / KLT
-(design §12: >= 1.0); where the time goes, per stage, in the round with the median command time (from ``run.json``);
-and the accuracy of the analysis on the generated dive
-and on the bundled sample (on-target fraction and median 10-frame drift per segment; acceptance: segments 2 and 3 at
-least 90% and at most 3 px). ``--baseline-python`` also times, in the same rounds, the command of the pgv installed
-for another interpreter (the code before a change, in its own checkout and environment): before and after under the
-same load, the two commands in turn first and second from round to round. ``--json`` saves the results;
-``--before`` prints a saved run's beside them.
+the ceilings / decode (a target above the stack ceiling is marked), internal / decode and, for the generated dive,
+internal / KLT (design §12: >= 1.0); where the time goes, per stage, in the round with the median command time (from
+``run.json``); and the accuracy of the analysis on the generated dive and on the bundled sample (on-target fraction
+and median 10-frame drift per segment; acceptance: segments 2 and 3 at least 90% and at most 3 px).
+``--baseline-python`` also times, in the same rounds, the command of the pgv installed for another interpreter (the
+code before a change, in its own checkout and environment): before and after under the same load, the two commands
+in turn first and second from round to round. ``--json`` saves the results; ``--before`` prints a saved run's beside
+them.
 
 Usage::
 

@@ -2,10 +2,11 @@
 
 A regular installation (``pip install .``) compiles every module once, at install time. An editable one (``make``'s
 ``.venv``) leaves that to the first import, and where ``PYTHONDONTWRITEBYTECODE`` is set (some CI images and
-sandboxes set it) the interpreter never writes the ``.pyc`` files: every command then compiles pgv's ~60 modules
-again, ~50 ms of its start-up on a 2-core machine (measured: ``python -c 'import pgv.run, pgv.cli.app'``, best of
-8, 262 ms with stale bytecode against 215 ms with current). ``make``'s installation step compiles them; a module
-edited since is compiled again here, so that a benchmark times the code, not its compilation.
+sandboxes set it) the interpreter never writes the ``.pyc`` files: every command then compiles the ~27 pgv
+modules it imports again, ~50 ms of its start-up on a 2-core machine (measured: ``python -c 'import pgv.run,
+pgv.cli.app'``, best of 8, 262 ms with stale bytecode against 215 ms with current). ``make``'s installation step
+compiles them; a module edited since is compiled again here, so that a benchmark times the code, not its
+compilation.
 """
 
 from __future__ import annotations
