@@ -524,38 +524,54 @@ def _frames_ahead(source: VideoSource, analyzer: Analyzer, *, prefetch: str) -> 
         return in_turn
     if prefetch == "thread" or not fork_available() or (prefetch == "auto" and not alone):
         return Prefetcher(in_turn)
-    attended = 0
-    start_threads = final_threads = _cpus()
-    probe_decode_s = 0.0  # decoding of the probe frames, when they are decoded again
+    ahead = _DecodeAhead(source, analyzer)
+    frames: ForkPrefetcher[_Ahead] = ForkPrefetcher(ahead, finish=ahead.finish)
+    ahead.frames = frames
+    return frames
 
-    def produce() -> Iterator[_Ahead]:
-        nonlocal attended, probe_decode_s, final_threads
-        source.decoder_threads = start_threads
+
+class _DecodeAhead:
+    """The decoding process's work in :func:`_frames_ahead` (its docstring): decode, prepare, attend when ahead.
+
+    An object rather than a closure, so that it pickles: a decoding process started before the command's imports
+    (:func:`pgv.video.forked.start_spare`) receives it, with its prefetcher, as its job.
+    """
+
+    def __init__(self, source: VideoSource, analyzer: Analyzer) -> None:
+        self.source, self.analyzer = source, analyzer
+        self.frames: ForkPrefetcher[_Ahead] | None = None  # the prefetcher that runs this (its lead)
+        self.attended = 0
+        self.start_threads = self.final_threads = _cpus()
+        self.probe_decode_s = 0.0  # decoding of the probe frames, when they are decoded again
+
+    def __call__(self) -> Iterator[_Ahead]:
+        source, analyzer, frames = self.source, self.analyzer, self.frames
+        assert frames is not None
+        source.decoder_threads = self.start_threads
         decoded: Iterator[VideoFrame] = source.yuv_frames()
         position, ahead_in_probe = 0, 0
         while (f := next(decoded, None)) is not None:
             prepared = analyzer.prepare(f.image, position)
             if frames.lead() >= ATTEND_AHEAD_LEAD:  # the analysis is the slower side: take its attention on
                 prepared = analyzer.attend(prepared)
-                attended += 1
+                self.attended += 1
                 ahead_in_probe += THREAD_PROBE_FROM <= position < THREAD_PROBE_FRAMES
             yield f.index, f.time_s, None, prepared
             position += 1
-            if (position == THREAD_PROBE_FRAMES and start_threads > decoder_threads()
+            if (position == THREAD_PROBE_FRAMES and self.start_threads > decoder_threads()
                     and ahead_in_probe >= THREAD_PROBE_AHEAD):
                 # Decoding is the cheaper side: the same frames again with fewer threads, those sent skipped.
                 decoded.close()  # type: ignore[attr-defined]
-                probe_decode_s = source.decode_s
-                final_threads = source.decoder_threads = decoder_threads()
+                self.probe_decode_s = source.decode_s
+                self.final_threads = source.decoder_threads = decoder_threads()
                 decoded = itertools.islice(source.yuv_frames(), THREAD_PROBE_FRAMES, None)
 
-    def finish() -> tuple[dict[str, Any], dict[str, float], int, dict[str, int]]:
-        counters = source.counters()
-        counters["decode_s"] += probe_decode_s
-        return counters, dict(analyzer.timings), attended, {"start": start_threads, "final": final_threads}
-
-    frames: ForkPrefetcher[_Ahead] = ForkPrefetcher(produce, finish=finish)
-    return frames
+    def finish(self) -> tuple[dict[str, Any], dict[str, float], int, dict[str, int]]:
+        """The child's decode counters, stage times, frames attended and FFmpeg threads (the prefetcher's summary)."""
+        counters = self.source.counters()
+        counters["decode_s"] += self.probe_decode_s
+        return (counters, dict(self.analyzer.timings), self.attended,
+                {"start": self.start_threads, "final": self.final_threads})
 
 
 def _take_prefetch_summary(frames: Iterable[_Ahead], source: VideoSource, analyzer: Analyzer) -> dict[str, Any]:
@@ -569,6 +585,7 @@ def _take_prefetch_summary(frames: Iterable[_Ahead], source: VideoSource, analyz
         analyzer.timings[stage] += child_timings[stage]
     return {
         "mode": "process",
+        "started": "before the imports" if frames.from_spare else "forked",
         "frames_attended_ahead": attended,
         "decoder_threads": threads["final"],
         "decoder_threads_at_start": threads["start"],

@@ -140,4 +140,4 @@ def test_the_wheel_installs_the_single_top_level_name_pgv(tmp_path):
     assert {n.split("/")[0] for n in names if not n.split("/")[0].endswith(".dist-info")} == {"pgv"}
     for module in ("pgv/cli/app.py", "pgv/perceptibility/measure.py", "pgv/reports/tables.py", "pgv/video/source.py"):
         assert module in names
-    assert "pgv = pgv.cli.app:main" in entry
+    assert "pgv = pgv.cli.launch:main" in entry

@@ -12,6 +12,13 @@ stream with the value of ``finish()`` in the child (counters the parent cannot s
 raised by the producer. The pipe is the bounded queue: when it is full (``pipe_bytes``, a few frames), the
 child blocks, so memory stays flat however long the video is.
 
+A spare child (:func:`start_spare`): a decoding process forked before the command imports anything heavy. It imports
+the decoder's libraries (PyAV, numpy, OpenCV, pgv's method) on the second core while the command imports the same
+on the first, then waits for its job: the first :class:`ForkPrefetcher` iterated in this process sends itself,
+pickled, down a second pipe, and the spare runs it as a freshly forked child would. Without it the analysis waits
+for the child's PyAV import (50–80 ms here) before its first frame. A job that does not pickle (a lambda) or that
+the spare cannot load is run by a forked child as before, and a spare nobody took is killed at exit.
+
 Fork safety: the child runs only the producer, in the thread that forked, and leaves with ``os._exit``. OpenCV's
 thread pool does not survive a fork (a child that reconfigures the pool it copied deadlocks), so the child is made
 with OpenCV set to one thread, which it never changes.
@@ -38,14 +45,19 @@ import sys
 import time
 import traceback
 import warnings
-from collections.abc import Callable, Iterable, Iterator
-from typing import Any, Generic, TypeVar
-
-import cv2
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from typing import Any, Generic, NoReturn, TypeVar
 
 from pgv.signals import leave_signals_to_parent
 
-__all__ = ["DEFAULT_PIPE_BYTES", "DEFAULT_STALL_S", "DecodingProcessLost", "ForkPrefetcher", "fork_available"]
+__all__ = [
+    "DEFAULT_PIPE_BYTES",
+    "DEFAULT_STALL_S",
+    "DecodingProcessLost",
+    "ForkPrefetcher",
+    "fork_available",
+    "start_spare",
+]
 
 T = TypeVar("T")
 
@@ -53,7 +65,7 @@ T = TypeVar("T")
 DEFAULT_PIPE_BYTES = 1 << 19
 _HEADER = struct.Struct("!BQ")
 _COUNT = struct.Struct("=q")
-_ITEM, _END, _FAILURE = 1, 2, 3
+_ITEM, _END, _FAILURE, _DECLINED = 1, 2, 3, 4  # _DECLINED: a spare could not load its job
 # How long a reaped child may take to exit after the end of its stream, seconds, before it is killed.
 _EXIT_GRACE_S = 5.0
 #: A child that sends nothing for this long is taken for stuck (no frame takes a minute to decode), seconds.
@@ -96,6 +108,8 @@ class ForkPrefetcher(Generic[T]):
         ``finish()`` of the last complete iteration (None before one, or without ``finish``).
     child_pid : int or None
         The child of the iteration in progress.
+    from_spare : bool
+        Whether the child of the last iteration was the spare (:func:`start_spare`) rather than forked for it.
 
     Examples
     --------
@@ -124,6 +138,7 @@ class ForkPrefetcher(Generic[T]):
         self.wait_s = 0.0
         self.summary: Any = None
         self.child_pid: int | None = None
+        self.from_spare = False
         self._taken: mmap.mmap | None = None  # items the consumer has taken, shared with the child
         self._sent = 0  # items the child has sent (in the child)
 
@@ -141,9 +156,70 @@ class ForkPrefetcher(Generic[T]):
     def __iter__(self) -> Iterator[T]:
         """Yield the items of ``produce()`` in order, made ahead in a child process."""
         self.wait_s = 0.0
-        self._taken, self._sent, taken = mmap.mmap(-1, _COUNT.size), 0, 0
+        pid, read_fd = self._start()
+        taken, ended = 0, False
+        try:
+            while True:
+                t0 = time.perf_counter()
+                message = _receive(read_fd, self.stall_s)
+                self.wait_s += time.perf_counter() - t0
+                if message is not None and message[0] == _ITEM:
+                    taken += 1
+                    _COUNT.pack_into(self._taken, 0, taken)
+                    yield pickle.loads(message[1])
+                    continue
+                status = _reap(pid, grace_s=_EXIT_GRACE_S)  # the stream has ended, one way or another
+                if message is not None and message[0] == _DECLINED and taken == 0:
+                    os.close(read_fd)  # the spare could not load the job: a child forked now runs it
+                    read_fd = -1
+                    pid, read_fd = self._start(spare=False)
+                    continue
+                ended = True
+                if message is None:
+                    raise DecodingProcessLost(f"the decoding process ended unexpectedly ({_describe(status)})")
+                kind, payload = message
+                if kind == _END:
+                    self.summary = pickle.loads(payload)
+                    return
+                raise pickle.loads(payload)
+        finally:
+            if read_fd >= 0:
+                os.close(read_fd)
+            if not ended:  # stopped early: the child's work is not wanted
+                _kill(pid)
+            self.child_pid = None
+            if self._taken is not None:
+                self._taken.close()
+            self._taken = None
+
+    def __getstate__(self) -> dict[str, Any]:
+        """The prefetcher as a spare's job (:func:`start_spare`): everything but the iteration in progress."""
+        state = self.__dict__.copy()
+        state.update(_taken=None, child_pid=None, _sent=0)
+        return state
+
+    def _start(self, *, spare: bool = True) -> tuple[int, int]:
+        """Start the child of an iteration: the spare if there is one and the job pickles, else a fork.
+
+        Returns the child's pid and the read end of its pipe; sets :attr:`child_pid` and the shared count.
+
+        Raises
+        ------
+        DecodingProcessLost
+            If no child can be started.
+        """
+        started = _give_to_spare(self) if spare else None
+        self.from_spare = started is not None
+        if started is not None:
+            pid, read_fd, self._taken = started
+            _grow_pipe(read_fd, self.pipe_bytes)
+            self._sent, self.child_pid = 0, pid
+            return pid, read_fd
+        self._taken, self._sent = mmap.mmap(-1, _COUNT.size), 0
         read_fd, write_fd = os.pipe()
         _grow_pipe(write_fd, self.pipe_bytes)
+        import cv2
+
         threads = cv2.getNumThreads()
         cv2.setNumThreads(CHILD_CV_THREADS)
         pid = -1
@@ -168,33 +244,7 @@ class ForkPrefetcher(Generic[T]):
             self._child(write_fd)
         os.close(write_fd)
         self.child_pid = pid
-        ended = False
-        try:
-            while True:
-                t0 = time.perf_counter()
-                message = _receive(read_fd, self.stall_s)
-                self.wait_s += time.perf_counter() - t0
-                if message is not None and message[0] == _ITEM:
-                    taken += 1
-                    _COUNT.pack_into(self._taken, 0, taken)
-                    yield pickle.loads(message[1])
-                    continue
-                status = _reap(pid, grace_s=_EXIT_GRACE_S)  # the stream has ended, one way or another
-                ended = True
-                if message is None:
-                    raise DecodingProcessLost(f"the decoding process ended unexpectedly ({_describe(status)})")
-                kind, payload = message
-                if kind == _END:
-                    self.summary = pickle.loads(payload)
-                    return
-                raise pickle.loads(payload)
-        finally:
-            os.close(read_fd)
-            if not ended:  # stopped early: the child's work is not wanted
-                _kill(pid)
-            self.child_pid = None
-            self._taken.close()
-            self._taken = None
+        return pid, read_fd
 
     def _child(self, fd: int) -> None:
         """The child: send every item, then the end (or the failure), and leave with ``os._exit``."""
@@ -217,6 +267,144 @@ class ForkPrefetcher(Generic[T]):
             code = 1
         finally:
             os._exit(code)
+
+
+class _Spare:
+    """A child forked by :func:`start_spare`, waiting for its job."""
+
+    def __init__(self, pid: int, job_fd: int, items_fd: int, taken: mmap.mmap) -> None:
+        self.pid, self.job_fd, self.items_fd, self.taken = pid, job_fd, items_fd, taken
+        self.owner = os.getpid()  # a process forked from this one does not own the spare
+
+
+_spare: _Spare | None = None
+
+
+def start_spare(modules: Sequence[str] = ()) -> bool:
+    """Fork the decoding process of this process's first :class:`ForkPrefetcher` now, before the heavy imports.
+
+    The spare imports ``modules`` (those a job needs: the decoder, numpy, OpenCV, the producer's module), then
+    waits for one job. Call it early, from a process that runs no other thread and may analyze a video (the command
+    line does, for ``pgv analyze``); a spare that is never used is killed at exit.
+
+    Parameters
+    ----------
+    modules : sequence of str
+        Modules the spare imports while it waits. A module that fails to import is left for the job to import.
+
+    Returns
+    -------
+    bool
+        Whether a spare was started (not without ``fork``, with another thread running or with a spare already).
+    """
+    global _spare
+    import threading
+
+    if _spare is not None or not fork_available() or threading.active_count() != 1:
+        return False
+    taken = mmap.mmap(-1, _COUNT.size)
+    job_r, job_w = os.pipe()
+    items_r, items_w = os.pipe()
+    _grow_pipe(items_w, DEFAULT_PIPE_BYTES)
+    try:
+        pid = os.fork()
+    except OSError:
+        for fd in (job_r, job_w, items_r, items_w):
+            os.close(fd)
+        taken.close()
+        return False
+    if pid == 0:
+        os.close(job_w)
+        os.close(items_r)
+        _serve(job_r, items_w, taken, modules)
+    os.close(job_r)
+    os.close(items_w)
+    _spare = _Spare(pid, job_w, items_r, taken)
+    import atexit
+
+    atexit.register(_discard_spare)
+    return True
+
+
+def _give_to_spare(prefetcher: ForkPrefetcher[Any]) -> tuple[int, int, mmap.mmap] | None:
+    """Send ``prefetcher`` to the spare as its job: the spare's pid, items pipe and shared count; None if there is
+    no spare of this process's or the job does not pickle (the spare is then kept for another)."""
+    global _spare
+    spare = _spare
+    if spare is None or spare.owner != os.getpid():
+        return None
+    try:
+        job = pickle.dumps(prefetcher, protocol=pickle.HIGHEST_PROTOCOL)
+    except Exception:  # a lambda, a local function, an open file: not a job for a process already running
+        return None
+    _spare = None
+    try:
+        view = memoryview(job)
+        while view:
+            view = view[os.write(spare.job_fd, view):]
+    except OSError:  # the spare has gone (killed, out of memory)
+        _close_spare(spare)
+        return None
+    os.close(spare.job_fd)  # the end of the job: the spare reads to it
+    return spare.pid, spare.items_fd, spare.taken
+
+
+def _serve(job_fd: int, items_fd: int, taken: mmap.mmap, modules: Sequence[str]) -> NoReturn:
+    """The spare: import ``modules``, read the job to the end of its pipe, run it as a forked child would."""
+    code = 0
+    try:
+        leave_signals_to_parent()
+        null = os.open(os.devnull, os.O_RDWR)  # the command's stdin and stdout are not the spare's
+        os.dup2(null, 0)
+        os.dup2(null, 1)
+        os.close(null)
+        import importlib
+
+        for name in modules:
+            try:
+                importlib.import_module(name)
+            except Exception:  # imported again where the job needs it, and its error reported there
+                pass
+        if "cv2" in sys.modules:
+            sys.modules["cv2"].setNumThreads(CHILD_CV_THREADS)
+        job = bytearray()
+        while chunk := os.read(job_fd, 1 << 16):
+            job += chunk
+        os.close(job_fd)
+        if not job:  # the command ended without a job (another way of decoding, or an error)
+            os._exit(0)
+        try:
+            prefetcher = pickle.loads(job)
+        except Exception:
+            _send(items_fd, _DECLINED, b"")
+            os._exit(0)
+        prefetcher._taken, prefetcher.child_pid = taken, 0
+        import cv2
+
+        cv2.setNumThreads(CHILD_CV_THREADS)
+        prefetcher._child(items_fd)
+    except BaseException:
+        code = 1
+    finally:
+        os._exit(code)
+
+
+def _close_spare(spare: _Spare) -> None:
+    for fd in (spare.job_fd, spare.items_fd):
+        try:
+            os.close(fd)
+        except OSError:
+            pass
+    spare.taken.close()
+    _kill(spare.pid)
+
+
+def _discard_spare() -> None:
+    """At exit: kill and reap a spare nobody took (it would otherwise finish its imports for nothing)."""
+    global _spare
+    spare, _spare = _spare, None
+    if spare is not None and spare.owner == os.getpid():
+        _close_spare(spare)
 
 
 def _pickled_exception(exc: BaseException) -> bytes:

@@ -1,0 +1,41 @@
+"""The console command's entry point (``pgv``, ``python -m pgv``): what must happen before anything heavy is imported.
+
+:func:`main` sets the native libraries' thread pools to one thread (:mod:`pgv.native_threads`) before a command
+imports numpy and, for ``pgv analyze``, starts the decoding process at once (:func:`pgv.video.forked.start_spare`),
+so that it imports PyAV, numpy and OpenCV on the second core while this process imports typer, the command line
+and the method on the first (design §12). Then it runs the command line (:func:`pgv.cli.app.main`). This module
+imports nothing but the standard library and two small pgv modules, so that the fork copies a small process.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Sequence
+
+__all__ = ["SPARE_IMPORTS", "main", "starts_spare"]
+
+#: What the spare decoding process imports while it waits for its job: the decoder, then everything the job's
+#: unpickling and first frame need (pgv.run brings numpy, OpenCV and the method).
+SPARE_IMPORTS = ("av", "pgv.run")
+
+
+def starts_spare(argv: Sequence[str]) -> bool:
+    """Whether the command line ``argv`` (without the program name) gets a spare decoding process: ``pgv analyze``
+    with a video to analyze, and without ``--overlay`` (which decodes in a thread) or a request for help."""
+    if len(argv) < 2 or argv[0] != "analyze":
+        return False
+    return not any(a in ("--help", "-h", "--overlay") for a in argv[1:])
+
+
+def main() -> None:
+    """Run the ``pgv`` command line (:func:`pgv.cli.app.main`), the spare decoding process started first."""
+    from pgv.native_threads import one_thread_each
+
+    one_thread_each()  # before any command imports numpy, and before the spare forks
+    if starts_spare(sys.argv[1:]):
+        from pgv.video.forked import start_spare
+
+        start_spare(SPARE_IMPORTS)
+    from pgv.cli.app import main as run_command_line
+
+    run_command_line()

@@ -1,0 +1,238 @@
+"""The spare decoding process (pgv.video.forked.start_spare, pgv.cli.launch): forked before the command's imports, it
+runs the first prefetcher's job; a job it cannot take or load goes to a forked child; it never outlives the command.
+
+Each case runs in a fresh interpreter: a spare is forked only by a process that runs no other thread, and the test
+runner's may.
+"""
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from pgv.cli.launch import starts_spare
+from pgv.video.forked import fork_available
+
+REPO = Path(__file__).resolve().parents[1]
+SAMPLE_VIDEO = REPO / "sample_data" / "reef_approach.mp4"
+
+pytestmark = pytest.mark.skipif(not fork_available(), reason="needs os.fork")
+
+# A producer the spare can load: defined before the spare forks, so the spare's __main__ has it too.
+_HEADER = """\
+import json, os, signal, sys, time
+from pgv.video import forked
+from pgv.video.forked import DecodingProcessLost, ForkPrefetcher, start_spare
+
+class Producer:
+    def __init__(self, n, die_after=None):
+        self.n, self.die_after, self.frames = n, die_after, None
+    def __call__(self):
+        for i in range(self.n):
+            if self.die_after is not None and i == self.die_after:
+                os._exit(7)
+            yield i, os.getpid(), self.frames.lead()
+    def finish(self):
+        return {"pid": os.getpid()}
+
+def prefetcher(n, **kw):
+    producer = Producer(n, **kw)
+    frames = ForkPrefetcher(producer, finish=producer.finish, pipe_bytes=1 << 12)
+    producer.frames = frames
+    return frames
+
+def run(frames):
+    items = list(frames)
+    assert [i for i, _, _ in items] == list(range(len(items)))
+    return {"pids": sorted({p for _, p, _ in items}), "n": len(items), "lead": max(l for _, _, l in items),
+            "summary": frames.summary, "from_spare": frames.from_spare}
+"""
+
+
+def _script(body: str, *, timeout: float = 60) -> dict:
+    """Run ``_HEADER`` + ``body`` in a fresh interpreter; the JSON it prints last."""
+    code = _HEADER + textwrap.dedent(body)
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=timeout, cwd=REPO)
+    assert done.returncode == 0, done.stderr
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def _exists(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return True
+
+
+def test_the_spare_runs_the_first_job_and_a_forked_child_the_next():
+    out = _script("""
+        assert start_spare(())
+        spare = forked._spare.pid
+        first, second = run(prefetcher(300)), run(prefetcher(50))
+        print(json.dumps({"spare": spare, "parent": os.getpid(), "first": first, "second": second,
+                          "left": forked._spare is None}))
+    """)
+    first, second = out["first"], out["second"]
+    assert first["pids"] == [out["spare"]] and first["summary"] == {"pid": out["spare"]} and first["from_spare"]
+    assert first["n"] == 300 and 0 < first["lead"] < 300  # the shared count reaches the spare: lead() works there
+    assert second["n"] == 50 and not second["from_spare"]
+    assert second["pids"] != [out["spare"]] and out["parent"] not in second["pids"] and out["left"]
+    assert not _exists(out["spare"])
+
+
+def test_a_job_that_does_not_pickle_goes_to_a_forked_child_and_the_spare_waits_for_the_next():
+    out = _script("""
+        start_spare(())
+        spare = forked._spare.pid
+        frames = ForkPrefetcher(lambda: ((i, os.getpid(), 0) for i in range(20)))
+        unpicklable = run(frames)
+        print(json.dumps({"spare": spare, "lambda": unpicklable, "next": run(prefetcher(20))}))
+    """)
+    assert out["lambda"]["n"] == 20 and out["lambda"]["pids"] != [out["spare"]] and not out["lambda"]["from_spare"]
+    assert out["next"]["pids"] == [out["spare"]] and out["next"]["from_spare"]
+
+
+def test_a_job_the_spare_cannot_load_goes_to_a_forked_child():
+    """A class defined after the fork is not in the spare's ``__main__``: it declines, and a child forked now runs
+    the job from its first item."""
+    out = _script("""
+        start_spare(())
+        spare = forked._spare.pid
+
+        class Later(Producer):
+            pass
+
+        producer = Later(40)
+        frames = ForkPrefetcher(producer, finish=producer.finish)
+        producer.frames = frames
+        print(json.dumps({"spare": spare, "later": run(frames)}))
+    """)
+    later = out["later"]
+    assert later["n"] == 40 and later["pids"] != [out["spare"]] and not later["from_spare"]
+    assert later["summary"] == {"pid": later["pids"][0]}
+    assert not _exists(out["spare"])
+
+
+def test_a_spare_that_died_before_its_job_is_replaced_by_a_forked_child():
+    out = _script("""
+        start_spare(())
+        spare = forked._spare.pid
+        os.kill(spare, signal.SIGKILL)
+        time.sleep(0.2)
+        print(json.dumps({"spare": spare, "run": run(prefetcher(30))}))
+    """)
+    assert out["run"]["n"] == 30 and out["run"]["pids"] != [out["spare"]] and not out["run"]["from_spare"]
+    assert not _exists(out["spare"])
+
+
+def test_a_spare_that_dies_during_its_job_is_a_lost_decoding_process():
+    out = _script("""
+        start_spare(())
+        spare = forked._spare.pid
+        try:
+            list(prefetcher(30, die_after=10))
+            error = None
+        except DecodingProcessLost as exc:
+            error = str(exc)
+        print(json.dumps({"spare": spare, "error": error}))
+    """)
+    assert out["error"] == "the decoding process ended unexpectedly (exit status 7)"
+    assert not _exists(out["spare"])
+
+
+def test_an_unused_spare_is_killed_at_exit_and_does_not_hold_the_commands_output():
+    """The spare imports for a while; a command that ends first (an error, another way of decoding) kills and
+    reaps it, and its output (a pipe the caller reads to its end) closes with the command."""
+    out = _script("""
+        assert start_spare(("numpy", "cv2", "av", "pgv.run"))
+        assert not start_spare(())  # one at a time
+        print(json.dumps({"spare": forked._spare.pid}))
+    """)
+    assert not _exists(out["spare"])
+
+
+def test_no_spare_in_a_process_that_runs_other_threads():
+    out = _script("""
+        import threading
+        stop = threading.Event()
+        worker = threading.Thread(target=stop.wait)
+        worker.start()
+        started = start_spare(())
+        stop.set()
+        worker.join()
+        print(json.dumps({"started": started}))
+    """)
+    assert out == {"started": False}
+
+
+@pytest.mark.parametrize(
+    ("argv", "expected"),
+    [
+        (["analyze", "dive.mp4"], True),
+        (["analyze", "a.mp4", "b.mp4", "-o", "runs", "--quiet"], True),
+        (["analyze"], False),
+        (["analyze", "--help"], False),
+        (["analyze", "dive.mp4", "-h"], False),
+        (["analyze", "dive.mp4", "--overlay"], False),
+        (["batch", "dives/"], False),
+        (["plot", "run/"], False),
+        ([], False),
+    ],
+)
+def test_only_an_analysis_gets_a_spare(argv, expected):
+    assert starts_spare(argv) is expected
+
+
+def test_the_command_line_analyzes_with_the_spare_and_writes_what_a_forked_child_writes(tmp_path):
+    """``pgv analyze`` as a user runs it: the decoding process is the spare, and the tables are the bytes a run
+    decoded by a child forked for it writes (``analyze_video`` in this process, no spare)."""
+    from pgv.perceptibility.params import AnalysisParams
+    from pgv.run import analyze_video
+
+    done = subprocess.run([sys.executable, "-m", "pgv", "analyze", str(SAMPLE_VIDEO), "-o", str(tmp_path / "cli"),
+                           "--end", "80", "--quiet"], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    manifest = json.loads((tmp_path / "cli" / "run.json").read_text())
+    assert manifest["status"] == "complete" and manifest["prefetch"]["mode"] == "process"
+    assert manifest["prefetch"]["started"] == "before the imports"
+    analyze_video(SAMPLE_VIDEO, tmp_path / "api", AnalysisParams(end=80), prefetch="process")
+    api = json.loads((tmp_path / "api" / "run.json").read_text())
+    assert api["prefetch"]["started"] == "forked"
+    tables = sorted(p.relative_to(tmp_path / "api") for p in (tmp_path / "api").glob("segment_*/*.csv"))
+    assert len(tables) == 9
+    for table in tables:
+        assert (tmp_path / "cli" / table).read_bytes() == (tmp_path / "api" / table).read_bytes(), table
+    assert manifest["results"] == api["results"] and manifest["counts"] == api["counts"]
+
+
+def _processes_naming(text: str) -> list[int]:
+    """Processes whose command line contains ``text`` (Linux ``/proc``)."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                if text.encode() in (entry / "cmdline").read_bytes():
+                    found.append(int(entry.name))
+            except OSError:
+                continue
+    return found
+
+
+@pytest.mark.skipif(not Path("/proc/self/cmdline").exists(), reason="needs Linux /proc")
+def test_a_failed_analysis_leaves_no_spare_behind(tmp_path):
+    bad = tmp_path / "bad.mp4"
+    bad.write_bytes(b"not a video")
+    done = subprocess.run([sys.executable, "-m", "pgv", "analyze", str(bad), "-o", str(tmp_path / "run")],
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 1 and done.stdout == ""
+    assert done.stderr.strip().splitlines() == [
+        f"pgv: error: cannot read video {bad}: OpenCV could not open it "
+        "(not a video, a damaged file, or an unknown codec)"
+    ]
+    assert not (tmp_path / "run").exists()
+    assert _processes_naming(str(bad)) == []  # the spare (the same command line) was killed and reaped
