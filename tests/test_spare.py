@@ -156,6 +156,14 @@ def test_an_unused_spare_is_killed_at_exit_and_does_not_hold_the_commands_output
     assert not _exists(out["spare"])
 
 
+def test_no_spare_once_opencv_is_imported():
+    out = _script("""
+        import cv2
+        print(json.dumps({"started": start_spare(())}))
+    """)
+    assert out == {"started": False}
+
+
 def test_no_spare_in_a_process_that_runs_other_threads():
     out = _script("""
         import threading

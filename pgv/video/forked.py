@@ -295,12 +295,15 @@ def start_spare(modules: Sequence[str] = ()) -> bool:
     Returns
     -------
     bool
-        Whether a spare was started (not without ``fork``, with another thread running or with a spare already).
+        Whether a spare was started: not without ``fork``, with another thread running, with a spare already, or
+        once OpenCV is imported (the spare sets its own OpenCV to one thread, which a pool copied by the fork would
+        not survive: see the module docstring).
     """
     global _spare
     import threading
 
-    if _spare is not None or not fork_available() or threading.active_count() != 1:
+    if (_spare is not None or not fork_available() or threading.active_count() != 1
+            or "cv2" in sys.modules):
         return False
     taken = mmap.mmap(-1, _COUNT.size)
     job_r, job_w = os.pipe()
@@ -365,8 +368,6 @@ def _serve(job_fd: int, items_fd: int, taken: mmap.mmap, modules: Sequence[str])
                 importlib.import_module(name)
             except Exception:  # imported again where the job needs it, and its error reported there
                 pass
-        if "cv2" in sys.modules:
-            sys.modules["cv2"].setNumThreads(CHILD_CV_THREADS)
         job = bytearray()
         while chunk := os.read(job_fd, 1 << 16):
             job += chunk
