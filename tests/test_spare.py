@@ -97,6 +97,18 @@ def test_a_job_that_does_not_pickle_goes_to_a_forked_child_and_the_spare_waits_f
     assert out["next"]["pids"] == [out["spare"]] and out["next"]["from_spare"]
 
 
+def test_a_job_too_large_for_the_pipe_goes_to_a_forked_child():
+    out = _script("""
+        start_spare(())
+        spare = forked._spare.pid
+        frames = prefetcher(10)
+        frames.produce.ballast = b"x" * (1 << 17)
+        print(json.dumps({"spare": spare, "large": run(frames), "next": run(prefetcher(10))}))
+    """)
+    assert out["large"]["n"] == 10 and not out["large"]["from_spare"]
+    assert out["next"]["pids"] == [out["spare"]] and out["next"]["from_spare"]
+
+
 def test_a_job_the_spare_cannot_load_goes_to_a_forked_child():
     """A class defined after the fork is not in the spare's ``__main__``: it declines, and a child forked now runs
     the job from its first item."""

@@ -70,6 +70,9 @@ _ITEM, _END, _FAILURE, _DECLINED = 1, 2, 3, 4  # _DECLINED: a spare could not lo
 _EXIT_GRACE_S = 5.0
 #: A child that sends nothing for this long is taken for stuck (no frame takes a minute to decode), seconds.
 DEFAULT_STALL_S = 60.0
+#: The largest job a spare takes, bytes (a pipe holds it without waiting for the spare to read: Linux's default
+#: capacity; pgv's run sends ~3.5 kB).
+_JOB_MAX_BYTES = 1 << 16
 #: OpenCV threads in the child. It is set in the parent just before the fork (and restored there just after), so the
 #: child never touches a thread pool copied from the parent, and on a busy machine one thread is cheaper.
 CHILD_CV_THREADS = 1
@@ -307,6 +310,7 @@ def start_spare(modules: Sequence[str] = ()) -> bool:
         return False
     taken = mmap.mmap(-1, _COUNT.size)
     job_r, job_w = os.pipe()
+    _grow_pipe(job_w, _JOB_MAX_BYTES)
     items_r, items_w = os.pipe()
     _grow_pipe(items_w, DEFAULT_PIPE_BYTES)
     try:
@@ -339,6 +343,8 @@ def _give_to_spare(prefetcher: ForkPrefetcher[Any]) -> tuple[int, int, mmap.mmap
     try:
         job = pickle.dumps(prefetcher, protocol=pickle.HIGHEST_PROTOCOL)
     except Exception:  # a lambda, a local function, an open file: not a job for a process already running
+        return None
+    if len(job) > _JOB_MAX_BYTES:  # it would not fit in the pipe, and a stuck spare would block this write
         return None
     _spare = None
     try:
@@ -380,9 +386,8 @@ def _serve(job_fd: int, items_fd: int, taken: mmap.mmap, modules: Sequence[str])
             _send(items_fd, _DECLINED, b"")
             os._exit(0)
         prefetcher._taken, prefetcher.child_pid = taken, 0
-        import cv2
-
-        cv2.setNumThreads(CHILD_CV_THREADS)
+        if "cv2" in sys.modules:  # its own OpenCV (start_spare forks before any), set as a forked child's is
+            sys.modules["cv2"].setNumThreads(CHILD_CV_THREADS)
         prefetcher._child(items_fd)
     except BaseException:
         code = 1
