@@ -345,23 +345,10 @@ def analyze_video(
                             prefetch="thread", notes=[note])
 
 
-def _analyze(
-    video: Path,
-    run_dir: Path,
-    params: AnalysisParams,
-    opened: tuple[VideoSource, int, MaskSchedule],
-    *,
-    force: bool,
-    overlay: bool,
-    on_progress: Callable[[int, int], None] | None,
-    prefetch: str,
-    notes: list[str],
-) -> RunResult:
-    """:func:`analyze_video` in its locked run folder with one way of decoding ahead; ``notes`` go first in the
-    manifest's warnings."""
-    source, expected, schedule = opened
+def _start_record(video: Path, run_dir: Path, source: VideoSource, camera: Camera, schedule: MaskSchedule,
+                  params: AnalysisParams, *, force: bool, overlay: bool) -> _RunRecord:
+    """Claim the (locked) run folder and write its manifest, ``running``: the record the run goes on with."""
     _claim_run_dir(run_dir, force)
-    camera = camera_for(source.width, source.height, params)
     try:
         record = _RunRecord(run_dir, {
             "status": STATUS_RUNNING,
@@ -379,12 +366,39 @@ def _analyze(
         write_manifest(run_dir, record.manifest)
     except OSError as exc:
         raise InputError(f"cannot write to output folder {run_dir}: {exc.strerror or exc}") from None
+    return record
+
+
+def _analyze(
+    video: Path,
+    run_dir: Path,
+    params: AnalysisParams,
+    opened: tuple[VideoSource, int, MaskSchedule],
+    *,
+    force: bool,
+    overlay: bool,
+    on_progress: Callable[[int, int], None] | None,
+    prefetch: str,
+    notes: list[str],
+) -> RunResult:
+    """:func:`analyze_video` in its locked run folder with one way of decoding ahead; ``notes`` go first in the
+    manifest's warnings."""
+    source, expected, schedule = opened
+    camera = camera_for(source.width, source.height, params)
     analyzer = Analyzer(camera, params, schedule)
     if overlay and prefetch in ("auto", "process"):  # the overlay needs the full frames in this process
         prefetch = "thread"
     if not analyzer.prepares_ahead:  # the mask follows the hull: each frame's box needs the previous frame's analysis
         prefetch = "none"
     frames = _frames_ahead(source, analyzer, prefetch=prefetch)
+    if isinstance(frames, ForkPrefetcher):  # the first frames decode while the folder is claimed, the video hashed
+        frames.start()
+    try:
+        record = _start_record(video, run_dir, source, camera, schedule, params, force=force, overlay=overlay)
+    except BaseException:
+        if isinstance(frames, ForkPrefetcher):
+            frames.cancel()
+        raise
     unit = {"rot2": "px^2", "yaw": "px"}.get(params.task, "px^m")
     write_s = 0.0
     tally = RunTally()  # the run's key figures, for run.json's results (what a batch summary reads)
@@ -452,6 +466,8 @@ def _analyze(
             raise raised from None if isinstance(exc, OSError) else exc
     finally:
         held.release()
+        if isinstance(frames, ForkPrefetcher):  # a failure before the first frame: its child is not wanted
+            frames.cancel()
     if held.received is not None:  # Ctrl-C or SIGTERM while the files were being put in place
         raise Interrupted(f"{video}: interrupted as the run completed; {run_dir} is complete")
     n = record.counts["frames_analyzed"]

@@ -306,3 +306,41 @@ def test_the_thread_probe_keeps_the_numbering_of_a_damaged_video_and_of_a_stride
         assert switched[1]["prefetch"]["decoder_threads"] == 1 and kept[1]["prefetch"]["decoder_threads"] == 2
         assert switched[1]["input"]["decode_failures"] > 0  # the damage is seen, once
         _same_runs(switched, kept)
+
+
+def test_a_started_child_makes_items_before_the_iteration_and_cancel_stops_it():
+    prefetcher = ForkPrefetcher(lambda: ((i, os.getpid()) for i in range(50)), finish=lambda: "done")
+    prefetcher.start()
+    child = prefetcher.child_pid
+    assert child is not None and _exists(child)
+    prefetcher.start()  # already started: the same child
+    assert prefetcher.child_pid == child
+    got = list(prefetcher)
+    assert [i for i, _ in got] == list(range(50)) and {p for _, p in got} == {child}
+    assert prefetcher.summary == "done" and not _exists(child)
+    prefetcher.cancel()  # nothing started: a no-op
+    prefetcher.start()
+    child = prefetcher.child_pid
+    prefetcher.cancel()
+    assert prefetcher.child_pid is None and not _exists(child)
+    assert [i for i, _ in prefetcher] == list(range(50))  # iterable again after a cancel
+
+
+def test_a_run_refused_after_its_decoding_process_started_leaves_no_process(tmp_path, monkeypatch):
+    """The decoding process starts before the run folder is claimed; when the claim refuses (a complete run and no
+    --force), the child is stopped and reaped, and the complete run is left as it was."""
+    children = []
+    start = ForkPrefetcher.start
+
+    def recorded(self):
+        start(self)
+        children.append(self.child_pid)
+
+    monkeypatch.setattr(ForkPrefetcher, "start", recorded)
+    params = AnalysisParams(end=10)
+    analyze_video(SAMPLE_VIDEO, tmp_path / "run", params, prefetch="process")
+    before = {p.name: p.read_bytes() for p in (tmp_path / "run").rglob("*.csv")}
+    with pytest.raises(InputError, match="already holds a run"):
+        analyze_video(SAMPLE_VIDEO, tmp_path / "run", params, prefetch="process")
+    assert len(children) == 2 and not any(_exists(pid) for pid in children)
+    assert {p.name: p.read_bytes() for p in (tmp_path / "run").rglob("*.csv")} == before

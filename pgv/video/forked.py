@@ -142,6 +142,7 @@ class ForkPrefetcher(Generic[T]):
         self.summary: Any = None
         self.child_pid: int | None = None
         self.from_spare = False
+        self._started: tuple[int, int] | None = None  # the child and pipe of start(), not yet iterated
         self._taken: mmap.mmap | None = None  # items the consumer has taken, shared with the child
         self._sent = 0  # items the child has sent (in the child)
 
@@ -156,10 +157,37 @@ class ForkPrefetcher(Generic[T]):
             return 0
         return self._sent - _COUNT.unpack_from(self._taken)[0]
 
+    def start(self) -> None:
+        """Start the next iteration's child now (it decodes a pipe's worth ahead), before the consumer iterates.
+
+        The caller may then do other work (pgv's run claims its folder and hashes the video) while the first items
+        are made; :meth:`cancel` stops the child if the iteration never comes.
+
+        Raises
+        ------
+        DecodingProcessLost
+            If no child can be started.
+        """
+        if self._started is None:
+            self._started = self._start()
+
+    def cancel(self) -> None:
+        """Stop the child of :meth:`start` if it has not been iterated (no-op otherwise)."""
+        started, self._started = self._started, None
+        if started is not None:
+            pid, read_fd = started
+            os.close(read_fd)
+            _kill(pid)
+            self.child_pid = None
+            if self._taken is not None:
+                self._taken.close()
+            self._taken = None
+
     def __iter__(self) -> Iterator[T]:
         """Yield the items of ``produce()`` in order, made ahead in a child process."""
         self.wait_s = 0.0
-        pid, read_fd = self._start()
+        started, self._started = self._started, None
+        pid, read_fd = started if started is not None else self._start()
         taken, ended = 0, False
         try:
             while True:
@@ -198,7 +226,7 @@ class ForkPrefetcher(Generic[T]):
     def __getstate__(self) -> dict[str, Any]:
         """The prefetcher as a spare's job (:func:`start_spare`): everything but the iteration in progress."""
         state = self.__dict__.copy()
-        state.update(_taken=None, child_pid=None, _sent=0)
+        state.update(_taken=None, child_pid=None, _sent=0, _started=None)
         return state
 
     def _start(self, *, spare: bool = True) -> tuple[int, int]:
