@@ -9,6 +9,7 @@ imports nothing but the standard library and two small pgv modules, so that the 
 
 from __future__ import annotations
 
+import os
 import sys
 from collections.abc import Sequence
 
@@ -21,10 +22,14 @@ SPARE_IMPORTS = ("av", "pgv.run")
 
 def starts_spare(argv: Sequence[str]) -> bool:
     """Whether the command line ``argv`` (without the program name) gets a spare decoding process: ``pgv analyze``
-    with a video to analyze, and without ``--overlay`` (which decodes in a thread) or a request for help."""
+    naming at least one existing file (a video to analyze), without ``--overlay`` (which decodes in a thread) or a
+    request for help. A command that will fail on its arguments (a usage error, a missing video) gets none, and
+    imports nothing heavy in any process."""
     if len(argv) < 2 or argv[0] != "analyze":
         return False
-    return not any(a in ("--help", "-h", "--overlay") for a in argv[1:])
+    if any(a in ("--help", "-h", "--overlay") for a in argv[1:]):
+        return False
+    return any(not a.startswith("-") and os.path.isfile(a) for a in argv[1:])
 
 
 def main() -> None:

@@ -194,17 +194,23 @@ def test_no_spare_in_a_process_that_runs_other_threads():
     ("argv", "expected"),
     [
         (["analyze", "dive.mp4"], True),
-        (["analyze", "a.mp4", "b.mp4", "-o", "runs", "--quiet"], True),
+        (["analyze", "missing.mp4", "dive.mp4", "-o", "runs", "--quiet"], True),
+        (["analyze", "--foas", "x", "dive.mp4"], True),  # a bad value: the spare is started, then killed at exit
         (["analyze"], False),
+        (["analyze", "missing.mp4"], False),  # nothing to analyze: a usage or input error, no spare
+        (["analyze", "folder"], False),
         (["analyze", "--help"], False),
         (["analyze", "dive.mp4", "-h"], False),
         (["analyze", "dive.mp4", "--overlay"], False),
-        (["batch", "dives/"], False),
-        (["plot", "run/"], False),
+        (["batch", "dive.mp4"], False),
+        (["plot", "dive.mp4"], False),
         ([], False),
     ],
 )
-def test_only_an_analysis_gets_a_spare(argv, expected):
+def test_only_an_analysis_of_an_existing_file_gets_a_spare(argv, expected, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "dive.mp4").write_bytes(b"")
+    (tmp_path / "folder").mkdir()
     assert starts_spare(argv) is expected
 
 
