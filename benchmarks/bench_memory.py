@@ -1,7 +1,8 @@
 """Peak memory of ``pgv analyze`` on a dive and on one 10× longer (design §12: the ratio must be at most 1.1).
 
 Each run is a fresh ``python -m pgv analyze`` subprocess at default settings; its peak resident set size is the
-kernel's ``ru_maxrss`` of that one child (``os.wait4``). The dives are ``pgv simulate`` renders (default
+kernel's ``ru_maxrss`` from ``os.wait4`` of that one child, which on Linux is the largest of the child and the
+descendants it reaped (its decoding process). The dives are ``pgv simulate`` renders (default
 640 × 360 at 20 frames/s, 3 s and 30 s, seed 3), made once and cached (:mod:`dive_cache`). A ratio above 1.1 means
 something accumulates per frame: look for per-frame results kept in lists, or tables buffered in memory.
 
@@ -32,7 +33,7 @@ def peak_rss_mb(video: Path, run_dir: Path) -> tuple[float, float]:
     start = time.perf_counter()
     command = [sys.executable, "-m", "pgv", "analyze", str(video), "--out", str(run_dir), "--force", "--quiet"]
     process = subprocess.Popen(command, cwd=run_dir.parent)  # outside the checkout: PYTHONPATH picks the pgv
-    _, status, usage = os.wait4(process.pid, 0)  # this child's own rusage, not every child's so far
+    _, status, usage = os.wait4(process.pid, 0)  # this child and its reaped decoder, not every child
     process.returncode = os.waitstatus_to_exitcode(status)
     seconds = time.perf_counter() - start
     if process.returncode:
