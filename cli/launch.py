@@ -16,8 +16,9 @@ from collections.abc import Sequence
 __all__ = ["SPARE_IMPORTS", "main", "starts_spare"]
 
 #: What the spare decoding process imports while it waits for its job: the decoder, then everything the job's
-#: unpickling and first frame need (pgv.run brings numpy, OpenCV and the method).
-SPARE_IMPORTS = ("av", "pgv.run")
+#: unpickling and first frame need (pgv.video.ahead brings numpy, OpenCV, the method and the video source; not the
+#: run's tables and reports, which only the command needs).
+SPARE_IMPORTS = ("av", "pgv.video.ahead")
 
 
 def starts_spare(argv: Sequence[str]) -> bool:

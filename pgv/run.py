@@ -14,7 +14,6 @@ re-raised for the command line to report.
 from __future__ import annotations
 
 import contextlib
-import itertools
 import os
 import shutil
 import threading
@@ -33,7 +32,7 @@ from pgv.perceptibility import kernels
 from pgv.perceptibility.camera import Camera
 from pgv.perceptibility.mask import MaskSchedule
 from pgv.perceptibility.params import AnalysisParams
-from pgv.perceptibility.pipeline import Analyzer, PreparedFrame
+from pgv.perceptibility.pipeline import Analyzer
 from pgv.perceptibility.planes import YuvFrame
 from pgv.reports.layout import OVERLAY_NAME
 from pgv.reports.manifest import (
@@ -51,9 +50,10 @@ from pgv.reports.tables import FOAS, REMOVED, SCHEMAS, SegmentTables, segment_di
 from pgv.reports.tally import RunTally
 from pgv.result import RunResult
 from pgv.signals import HeldSignals
+from pgv.video.ahead import Ahead, DecodeAhead
 from pgv.video.forked import DecodingProcessLost, ForkPrefetcher, fork_available
 from pgv.video.prefetch import Prefetcher
-from pgv.video.source import VideoFrame, VideoSource
+from pgv.video.source import VideoSource
 from pgv.video.verify import verify_video
 
 __all__ = ["RunResult", "analyze_video", "camera_for", "default_run_dir"]
@@ -476,58 +476,23 @@ def _analyze(
 
 
 _PREFETCH = ("auto", "process", "thread", "none")
-#: Prepared frames waiting for the analysis from which the decoding process also computes the candidates.
-ATTEND_AHEAD_LEAD = 2
-
-
-#: Frames as the run loop takes them: ``(frame index, time_s, full frame or None, prepared frame)``.
-_Ahead = tuple[int, float, Any, PreparedFrame]
-
-
-#: The decoding process's choice of FFmpeg threads (:func:`_frames_ahead`): it decodes with one thread per CPU for
-#: its first ``THREAD_PROBE_FRAMES`` frames; if, from frame ``THREAD_PROBE_FROM`` on, it was ahead of the analysis
-#: enough to take on the attention of at least ``THREAD_PROBE_AHEAD`` of them, decoding is the cheaper side and it
-#: starts again with :func:`decoder_threads` (one thread fewer: the analysis holds a CPU), skipping the frames sent.
-THREAD_PROBE_FROM, THREAD_PROBE_FRAMES, THREAD_PROBE_AHEAD = 5, 20, 5
-
-
-def _cpus() -> int:
-    try:
-        return len(os.sched_getaffinity(0))
-    except (AttributeError, OSError):
-        return os.cpu_count() or 1
-
-
-def decoder_threads() -> int:
-    """FFmpeg threads of the decoding process where decoding is the cheaper side: one per CPU this process may
-    use but one, and at least one.
-
-    Measured (``analyze_video`` with 1 and 2 threads, alternating rounds, 2 CPUs, PyAV decoding to planes): where
-    the analysis is the slower side, a second thread only adds frame-threading overhead (259 against 242 frames/s on
-    the 720p synthetic dive, 234 against 210 on the 1374×900 MPEG-4 render made 600 frames long); where decoding is
-    (H.264 at 8–12 Mbit/s: the 1374×900 render re-encoded, 126 against 144 frames/s, and upscaled to 1920×1080, 75
-    against 84), the second thread uses the time the analysis leaves idle. :func:`_frames_ahead` starts with one
-    thread per CPU and comes back to this many when decoding turns out to be the cheaper side.
-    """
-    return max(1, _cpus() - 1)
-
-
-def _frames_ahead(source: VideoSource, analyzer: Analyzer, *, prefetch: str) -> Iterable[_Ahead]:
+def _frames_ahead(source: VideoSource, analyzer: Analyzer, *, prefetch: str) -> Iterable[Ahead]:
     """Decode and prepare the frames ahead of the analysis (see :func:`analyze_video`'s ``prefetch``).
 
-    In a child process only the prepared frame crosses the pipe (the full frame stays None), and the work is
-    balanced between the two processes: when at least ``ATTEND_AHEAD_LEAD`` prepared frames are already waiting for
-    the analysis, the child also computes the next frame's candidates (:meth:`Analyzer.attend`), which the analysis
-    would otherwise compute itself. The CSVs are the same either way, since attention depends only on the frame.
-    The child's decode counters, stage times and number of frames attended come back as the prefetcher's
-    ``summary``.
+    In a child process (:class:`pgv.video.ahead.DecodeAhead`) only the prepared frame crosses the pipe (the full
+    frame stays None), and the work is balanced between the two processes: when at least ``ATTEND_AHEAD_LEAD``
+    prepared frames are already waiting for the analysis, the child also computes the next frame's candidates
+    (:meth:`Analyzer.attend`), which the analysis would otherwise compute itself. The CSVs are the same either way,
+    since attention depends only on the frame. The child's decode counters, stage times and number of frames
+    attended come back as the prefetcher's ``summary``.
 
     FFmpeg's threads in the child are chosen by the work itself: it starts with one per CPU and, after
     ``THREAD_PROBE_FRAMES`` frames, if it was ahead of the analysis on at least ``THREAD_PROBE_AHEAD`` of them (from
     frame ``THREAD_PROBE_FROM``, past the first frames' warm-up), decoding is the cheaper side and a second thread
-    would only cost frame-threading overhead: it decodes again from the start with :func:`decoder_threads` threads
-    and sends on from the frame after the last one sent (the frames decoded again are the same, and so is everything
-    the run writes: ``tests/test_forked.py``). Otherwise (HD H.264: decoding is the slower side) it keeps them all.
+    would only cost frame-threading overhead: it decodes again from the start with
+    :func:`pgv.video.ahead.decoder_threads` threads and sends on from the frame after the last one sent (the frames
+    decoded again are the same, and so is everything the run writes: ``tests/test_forked.py``). Otherwise (HD H.264:
+    decoding is the slower side) it keeps them all.
     """
     # A fork while other threads run (a threaded Dask worker, an embedding application) could copy a lock one of
     # them holds into the child, so "auto" forks only a single-threaded process.
@@ -540,57 +505,13 @@ def _frames_ahead(source: VideoSource, analyzer: Analyzer, *, prefetch: str) -> 
         return in_turn
     if prefetch == "thread" or not fork_available() or (prefetch == "auto" and not alone):
         return Prefetcher(in_turn)
-    ahead = _DecodeAhead(source, analyzer)
-    frames: ForkPrefetcher[_Ahead] = ForkPrefetcher(ahead, finish=ahead.finish)
+    ahead = DecodeAhead(source, analyzer)
+    frames: ForkPrefetcher[Ahead] = ForkPrefetcher(ahead, finish=ahead.finish)
     ahead.frames = frames
     return frames
 
 
-class _DecodeAhead:
-    """The decoding process's work in :func:`_frames_ahead` (its docstring): decode, prepare, attend when ahead.
-
-    An object rather than a closure, so that it pickles: a decoding process started before the command's imports
-    (:func:`pgv.video.forked.start_spare`) receives it, with its prefetcher, as its job.
-    """
-
-    def __init__(self, source: VideoSource, analyzer: Analyzer) -> None:
-        self.source, self.analyzer = source, analyzer
-        self.frames: ForkPrefetcher[_Ahead] | None = None  # the prefetcher that runs this (its lead)
-        self.attended = 0
-        self.start_threads = self.final_threads = _cpus()
-        self.probe_decode_s = 0.0  # decoding of the probe frames, when they are decoded again
-
-    def __call__(self) -> Iterator[_Ahead]:
-        source, analyzer, frames = self.source, self.analyzer, self.frames
-        assert frames is not None
-        source.decoder_threads = self.start_threads
-        decoded: Iterator[VideoFrame] = source.yuv_frames()
-        position, ahead_in_probe = 0, 0
-        while (f := next(decoded, None)) is not None:
-            prepared = analyzer.prepare(f.image, position)
-            if frames.lead() >= ATTEND_AHEAD_LEAD:  # the analysis is the slower side: take its attention on
-                prepared = analyzer.attend(prepared)
-                self.attended += 1
-                ahead_in_probe += THREAD_PROBE_FROM <= position < THREAD_PROBE_FRAMES
-            yield f.index, f.time_s, None, prepared
-            position += 1
-            if (position == THREAD_PROBE_FRAMES and self.start_threads > decoder_threads()
-                    and ahead_in_probe >= THREAD_PROBE_AHEAD):
-                # Decoding is the cheaper side: the same frames again with fewer threads, those sent skipped.
-                decoded.close()  # type: ignore[attr-defined]
-                self.probe_decode_s = source.decode_s
-                self.final_threads = source.decoder_threads = decoder_threads()
-                decoded = itertools.islice(source.yuv_frames(), THREAD_PROBE_FRAMES, None)
-
-    def finish(self) -> tuple[dict[str, Any], dict[str, float], int, dict[str, int]]:
-        """The child's decode counters, stage times, frames attended and FFmpeg threads (the prefetcher's summary)."""
-        counters = self.source.counters()
-        counters["decode_s"] += self.probe_decode_s
-        return (counters, dict(self.analyzer.timings), self.attended,
-                {"start": self.start_threads, "final": self.final_threads})
-
-
-def _take_prefetch_summary(frames: Iterable[_Ahead], source: VideoSource, analyzer: Analyzer) -> dict[str, Any]:
+def _take_prefetch_summary(frames: Iterable[Ahead], source: VideoSource, analyzer: Analyzer) -> dict[str, Any]:
     """run.json's ``prefetch`` record; a decoding process's counters and stage times become the run's."""
     if not isinstance(frames, ForkPrefetcher):
         return {"mode": "thread" if isinstance(frames, Prefetcher) else "none", "frames_attended_ahead": 0}

@@ -261,10 +261,10 @@ def test_a_decoding_process_that_cannot_start_is_an_error_and_a_run_then_decodes
 def _run_with_probe(tmp_path, name, monkeypatch, *, ahead, video=SAMPLE_VIDEO, params=None):
     """``analyze_video`` in a decoding process whose thread probe needs ``ahead`` frames attended ahead (0: it always
     comes back to fewer threads; more than the probe's frames: never), on a machine that has 2 CPUs."""
-    import pgv.run as run
+    import pgv.video.ahead as ahead_module
 
-    monkeypatch.setattr(run, "_cpus", lambda: 2)
-    monkeypatch.setattr(run, "THREAD_PROBE_AHEAD", ahead)
+    monkeypatch.setattr(ahead_module, "cpus", lambda: 2)
+    monkeypatch.setattr(ahead_module, "THREAD_PROBE_AHEAD", ahead)
     run_dir = tmp_path / name
     analyze_video(video, run_dir, params or AnalysisParams(end=60), prefetch="process")
     return run_dir, json.loads((run_dir / "run.json").read_text())
@@ -283,7 +283,7 @@ def _same_runs(first, second):
 def test_the_decoding_process_comes_back_to_fewer_threads_and_the_run_is_the_same(tmp_path, monkeypatch):
     """Starting again with one thread after the probe's 20 frames (those sent are skipped, not sent twice) writes
     the run that decoding with two threads throughout writes."""
-    from pgv.run import THREAD_PROBE_FRAMES
+    from pgv.video.ahead import THREAD_PROBE_FRAMES
 
     switched = _run_with_probe(tmp_path, "switched", monkeypatch, ahead=0)
     kept = _run_with_probe(tmp_path, "kept", monkeypatch, ahead=THREAD_PROBE_FRAMES + 1)
