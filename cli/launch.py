@@ -34,14 +34,22 @@ def starts_spare(argv: Sequence[str]) -> bool:
 
 
 def main() -> None:
-    """Run the ``pgv`` command line (:func:`pgv.cli.app.main`), the spare decoding process started first."""
-    from pgv.native_threads import one_thread_each
+    """Run the ``pgv`` command line (:func:`pgv.cli.app.main`), the spare decoding process started first.
 
-    one_thread_each()  # before any command imports numpy, and before the spare forks
-    if starts_spare(sys.argv[1:]):
-        from pgv.video.forked import start_spare
+    Ctrl-C before the command line handles it itself (while typer and the command's modules import) ends the
+    command as it does later: ``pgv: interrupted`` on stderr, exit 130, no traceback.
+    """
+    try:
+        from pgv.native_threads import one_thread_each
 
-        start_spare(SPARE_IMPORTS)
-    from pgv.cli.app import main as run_command_line
+        one_thread_each()  # before any command imports numpy, and before the spare forks
+        if starts_spare(sys.argv[1:]):
+            from pgv.video.forked import start_spare
 
-    run_command_line()
+            start_spare(SPARE_IMPORTS)
+        from pgv.cli.app import main as run_command_line
+
+        run_command_line()
+    except KeyboardInterrupt:
+        print("pgv: interrupted", file=sys.stderr)
+        raise SystemExit(130) from None  # the exit handlers run: a spare is killed

@@ -262,3 +262,27 @@ def test_a_failed_analysis_leaves_no_spare_behind(tmp_path):
     ]
     assert not (tmp_path / "run").exists()
     assert _processes_naming(str(bad)) == []  # the spare (the same command line) was killed and reaped
+
+
+@pytest.mark.skipif(not Path("/proc/self/cmdline").exists(), reason="needs Linux /proc")
+@pytest.mark.parametrize("delay_s", [0.05, 0.2, 0.4])
+def test_ctrl_c_at_any_point_of_the_start_leaves_no_spare_behind(tmp_path, delay_s):
+    """Ctrl-C while the command imports, sets up or has just started: the command ends with one line (from the
+    entry point on: pgv.cli.launch), and so does its spare (which ignores Ctrl-C itself: the command kills it at
+    exit, or it sees the end of its job pipe)."""
+    import signal
+    import time
+
+    run_dir = tmp_path / f"run-{delay_s}"
+    proc = subprocess.Popen([sys.executable, "-m", "pgv", "analyze", str(SAMPLE_VIDEO), "-o", str(run_dir), "--quiet"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(delay_s)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    if delay_s >= 0.2:  # past the interpreter's own start-up (site), where no code of pgv's runs yet
+        assert "Traceback" not in err
+        assert proc.returncode == 0 or (proc.returncode == 130 and err.endswith("pgv: interrupted\n")), err
+    deadline = time.monotonic() + 5.0  # a spare still importing sees the end of its job pipe when it is done
+    while _processes_naming(str(run_dir)) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert _processes_naming(str(run_dir)) == []
