@@ -281,7 +281,9 @@ def test_ctrl_c_at_any_point_of_the_start_leaves_no_spare_behind(tmp_path, delay
     _, err = proc.communicate(timeout=60)
     if delay_s >= 0.2:  # past the interpreter's own start-up (site), where no code of pgv's runs yet
         assert "Traceback" not in err
-        assert proc.returncode == 0 or (proc.returncode == 130 and err.endswith("pgv: interrupted\n")), err
+        lines = err.strip().splitlines()
+        assert proc.returncode == 0 or (proc.returncode == 130 and len(lines) == 1), err
+        assert proc.returncode == 0 or (lines[0].startswith("pgv: ") and "interrupted" in lines[0]), err
     deadline = time.monotonic() + 5.0  # a spare still importing sees the end of its job pipe when it is done
     while _processes_naming(str(run_dir)) and time.monotonic() < deadline:
         time.sleep(0.05)
