@@ -1,10 +1,11 @@
 """The console command's entry point (``pgv``, ``python -m pgv``): what must happen before anything heavy is imported.
 
 :func:`main` sets the native libraries' thread pools to one thread (:mod:`pgv.native_threads`) before a command
-imports numpy and, for ``pgv analyze``, starts the decoding process at once (:func:`pgv.video.forked.start_spare`),
-so that it imports PyAV, numpy and OpenCV on the second core while this process imports typer, the command line
-and the method on the first (design §12). Then it runs the command line (:func:`pgv.cli.app.main`). This module
-imports nothing but the standard library and two small pgv modules, so that the fork copies a small process.
+imports numpy and, for ``pgv analyze``, imports numpy and OpenCV (which every analysis needs) and starts the
+decoding process at once (:func:`pgv.video.forked.start_spare`): it gets those two with the fork and imports PyAV
+and the method on the second core while this process imports typer, the command line and the method on the first
+(design §12). Then it runs the command line (:func:`pgv.cli.app.main`). For any other command this module imports
+nothing but the standard library and one small pgv module.
 """
 
 from __future__ import annotations
@@ -16,8 +17,8 @@ from collections.abc import Sequence
 __all__ = ["SPARE_IMPORTS", "main", "starts_spare"]
 
 #: What the spare decoding process imports while it waits for its job: the decoder, then everything the job's
-#: unpickling and first frame need (pgv.video.ahead brings numpy, OpenCV, the method and the video source; not the
-#: run's tables and reports, which only the command needs).
+#: unpickling and first frame need (pgv.video.ahead brings the method and the video source; not the run's tables
+#: and reports, which only the command needs). numpy and OpenCV come with the fork.
 SPARE_IMPORTS = ("av", "pgv.video.ahead")
 
 
@@ -44,6 +45,8 @@ def main() -> None:
 
         one_thread_each()  # before any command imports numpy, and before the spare forks
         if starts_spare(sys.argv[1:]):
+            import cv2  # noqa: F401  (numpy with it) before the fork: the spare gets them for free
+
             from pgv.video.forked import start_spare
 
             start_spare(SPARE_IMPORTS)

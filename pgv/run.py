@@ -522,7 +522,7 @@ def _take_prefetch_summary(frames: Iterable[Ahead], source: VideoSource, analyze
         analyzer.timings[stage] += child_timings[stage]
     return {
         "mode": "process",
-        "started": "before the imports" if frames.from_spare else "forked",
+        "started": "at start-up" if frames.from_spare else "forked",
         "frames_attended_ahead": attended,
         "decoder_threads": threads["final"],
         "decoder_threads_at_start": threads["start"],

@@ -168,12 +168,30 @@ def test_an_unused_spare_is_killed_at_exit_and_does_not_hold_the_commands_output
     assert not _exists(out["spare"])
 
 
-def test_no_spare_once_opencv_is_imported():
+def test_a_spare_forked_after_opencv_runs_it_at_one_thread_and_leaves_the_commands_count():
+    """OpenCV imported before the fork (as the command line does) is set to one thread for the fork only: the spare
+    runs the job with that thread and never reconfigures the pool it copied; the command keeps its own count."""
     out = _script("""
         import cv2
-        print(json.dumps({"started": start_spare(())}))
+        cv2.setNumThreads(2)
+
+        class Threads(Producer):
+            def __call__(self):
+                for i in range(self.n):
+                    yield i, os.getpid(), cv2.getNumThreads()
+
+        assert start_spare(())
+        spare = forked._spare.pid
+        here = cv2.getNumThreads()
+        producer = Threads(5)
+        frames = ForkPrefetcher(producer, finish=producer.finish)
+        producer.frames = frames
+        items = list(frames)
+        print(json.dumps({"spare": spare, "here": here, "pids": sorted({p for _, p, _ in items}),
+                          "threads": sorted({t for _, _, t in items}), "from_spare": frames.from_spare}))
     """)
-    assert out == {"started": False}
+    assert out["from_spare"] and out["pids"] == [out["spare"]]
+    assert out["threads"] == [1] and out["here"] == 2
 
 
 def test_no_spare_in_a_process_that_runs_other_threads():
@@ -225,7 +243,7 @@ def test_the_command_line_analyzes_with_the_spare_and_writes_what_a_forked_child
     assert done.returncode == 0, done.stderr
     manifest = json.loads((tmp_path / "cli" / "run.json").read_text())
     assert manifest["status"] == "complete" and manifest["prefetch"]["mode"] == "process"
-    assert manifest["prefetch"]["started"] == "before the imports"
+    assert manifest["prefetch"]["started"] == "at start-up"
     analyze_video(SAMPLE_VIDEO, tmp_path / "api", AnalysisParams(end=80), prefetch="process")
     api = json.loads((tmp_path / "api" / "run.json").read_text())
     assert api["prefetch"]["started"] == "forked"

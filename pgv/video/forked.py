@@ -12,12 +12,13 @@ stream with the value of ``finish()`` in the child (counters the parent cannot s
 raised by the producer. The pipe is the bounded queue: when it is full (``pipe_bytes``, a few frames), the
 child blocks, so memory stays flat however long the video is.
 
-A spare child (:func:`start_spare`): a decoding process forked before the command imports anything heavy. It imports
-the decoder's libraries (PyAV, numpy, OpenCV, pgv's method) on the second core while the command imports the same
-on the first, then waits for its job: the first :class:`ForkPrefetcher` iterated in this process sends itself,
-pickled, down a second pipe, and the spare runs it as a freshly forked child would. Without it the analysis waits
-for the child's PyAV import (50–80 ms here) before its first frame. A job that does not pickle (a lambda) or that
-the spare cannot load is run by a forked child as before, and a spare nobody took is killed at exit.
+A spare child (:func:`start_spare`): a decoding process forked early in the command, once numpy and OpenCV are
+imported and before anything else heavy. It imports the decoder (PyAV) and pgv's method on the second core while
+the command imports typer, its modules and the same method on the first, then waits for its job: the first
+:class:`ForkPrefetcher` iterated in this process sends itself, pickled, down a second pipe, and the spare runs it
+as a freshly forked child would. Without it the analysis waits for the child's PyAV import (50–80 ms here) before
+its first frame. A job that does not pickle (a lambda) or that the spare cannot load is run by a forked child as
+before, and a spare nobody took is killed at exit.
 
 Fork safety: the child runs only the producer, in the thread that forked, and leaves with ``os._exit``. OpenCV's
 thread pool does not survive a fork (a child that reconfigures the pool it copied deadlocks), so the child is made
@@ -326,21 +327,30 @@ def start_spare(modules: Sequence[str] = ()) -> bool:
     Returns
     -------
     bool
-        Whether a spare was started: not without ``fork``, with another thread running, with a spare already, or
-        once OpenCV is imported (the spare sets its own OpenCV to one thread, which a pool copied by the fork would
-        not survive: see the module docstring).
+        Whether a spare was started: not without ``fork``, with another thread running or with a spare already.
+
+    Notes
+    -----
+    Modules imported before the call are the spare's for free (the command line imports numpy and OpenCV first,
+    so that the spare only adds PyAV and pgv's method). If OpenCV is among them, it is set to one thread for the
+    fork and back here after, so that the spare never reconfigures a pool it copied (module docstring); a spare
+    that imports OpenCV itself sets its own.
     """
     global _spare
     import threading
 
-    if (_spare is not None or not fork_available() or threading.active_count() != 1
-            or "cv2" in sys.modules):
+    if _spare is not None or not fork_available() or threading.active_count() != 1:
         return False
     taken = mmap.mmap(-1, _COUNT.size)
     job_r, job_w = os.pipe()
     _grow_pipe(job_w, _JOB_MAX_BYTES)
     items_r, items_w = os.pipe()
     _grow_pipe(items_w, DEFAULT_PIPE_BYTES)
+    cv2 = sys.modules.get("cv2")
+    threads = None if cv2 is None else cv2.getNumThreads()
+    if cv2 is not None:
+        cv2.setNumThreads(CHILD_CV_THREADS)
+    pid = -1
     try:
         pid = os.fork()
     except OSError:
@@ -348,10 +358,13 @@ def start_spare(modules: Sequence[str] = ()) -> bool:
             os.close(fd)
         taken.close()
         return False
+    finally:
+        if pid != 0 and cv2 is not None:
+            cv2.setNumThreads(threads)
     if pid == 0:
         os.close(job_w)
         os.close(items_r)
-        _serve(job_r, items_w, taken, modules)
+        _serve(job_r, items_w, taken, modules, opencv_set=cv2 is not None)
     os.close(job_r)
     os.close(items_w)
     _spare = _Spare(pid, job_w, items_r, taken)
@@ -386,8 +399,9 @@ def _give_to_spare(prefetcher: ForkPrefetcher[Any]) -> tuple[int, int, mmap.mmap
     return spare.pid, spare.items_fd, spare.taken
 
 
-def _serve(job_fd: int, items_fd: int, taken: mmap.mmap, modules: Sequence[str]) -> NoReturn:
-    """The spare: import ``modules``, read the job to the end of its pipe, run it as a forked child would."""
+def _serve(job_fd: int, items_fd: int, taken: mmap.mmap, modules: Sequence[str], *, opencv_set: bool) -> NoReturn:
+    """The spare: import ``modules``, read the job to the end of its pipe, run it as a forked child would.
+    ``opencv_set``: OpenCV came with the fork, already at one thread (never to be changed here)."""
     code = 0
     try:
         leave_signals_to_parent()
@@ -414,7 +428,7 @@ def _serve(job_fd: int, items_fd: int, taken: mmap.mmap, modules: Sequence[str])
             _send(items_fd, _DECLINED, b"")
             os._exit(0)
         prefetcher._taken, prefetcher.child_pid = taken, 0
-        if "cv2" in sys.modules:  # its own OpenCV (start_spare forks before any), set as a forked child's is
+        if not opencv_set and "cv2" in sys.modules:  # its own OpenCV, set as a forked child's is
             sys.modules["cv2"].setNumThreads(CHILD_CV_THREADS)
         prefetcher._child(items_fd)
     except BaseException:
