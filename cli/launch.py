@@ -45,11 +45,14 @@ def main() -> None:
 
         one_thread_each()  # before any command imports numpy, and before the spare forks
         if starts_spare(sys.argv[1:]):
-            import cv2  # noqa: F401  (numpy with it) before the fork: the spare gets them for free
+            try:
+                import cv2  # noqa: F401  (numpy with it) before the fork: the spare gets them for free
+            except ImportError:  # a broken installation: the command reports it in its own words
+                pass
+            else:
+                from pgv.video.forked import start_spare
 
-            from pgv.video.forked import start_spare
-
-            start_spare(SPARE_IMPORTS)
+                start_spare(SPARE_IMPORTS)
         from pgv.cli.app import main as run_command_line
 
         run_command_line()
