@@ -1,4 +1,4 @@
-"""The console command's entry point (``pgv``, ``python -m pgv``): what must happen before anything heavy is imported.
+"""The console command's entry point (``pgv``, ``python -m pgv``): what happens before the command line loads.
 
 :func:`main` sets the native libraries' thread pools to one thread (:mod:`pgv.native_threads`) before a command
 imports numpy and, for ``pgv analyze``, imports numpy and OpenCV (which every analysis needs) and starts the

@@ -1,4 +1,4 @@
-"""The spare decoding process (pgv.video.forked.start_spare, pgv.cli.launch): forked before the command's imports, it
+"""The spare decoding process (pgv.video.forked.start_spare, pgv.cli.launch): forked at the command's start, it
 runs the first prefetcher's job; a job it cannot take or load goes to a forked child; it never outlives the command.
 
 Each case runs in a fresh interpreter: a spare is forked only by a process that runs no other thread, and the test

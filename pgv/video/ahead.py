@@ -5,8 +5,8 @@
 (:meth:`~pgv.perceptibility.pipeline.Analyzer.prepare`), takes on the frame's attention and superpixels
 (:meth:`~pgv.perceptibility.pipeline.Analyzer.attend`) while prepared frames wait for the analysis, and chooses its
 FFmpeg threads by the work. It is an object rather than a closure, so that it pickles: the spare decoding process
-started before the command's imports (:func:`pgv.video.forked.start_spare`) receives it as its job, and this module
-imports only what that job needs (the method and the video source, not the run's tables and reports).
+started with the command (:func:`pgv.video.forked.start_spare`) receives it as its job, and this module imports only
+what that job needs (the method and the video source, not the run's tables and reports).
 """
 
 from __future__ import annotations

@@ -313,7 +313,7 @@ _spare: _Spare | None = None
 
 
 def start_spare(modules: Sequence[str] = ()) -> bool:
-    """Fork the decoding process of this process's first :class:`ForkPrefetcher` now, before the heavy imports.
+    """Fork the decoding process of this process's first :class:`ForkPrefetcher` now, early in the command.
 
     The spare imports ``modules`` (those a job needs: the decoder, numpy, OpenCV, the producer's module), then
     waits for one job. Call it early, from a process that runs no other thread and may analyze a video (the command
