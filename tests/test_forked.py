@@ -258,13 +258,15 @@ def test_a_decoding_process_that_cannot_start_is_an_error_and_a_run_then_decodes
     assert json.loads((tmp_path / "run" / "run.json").read_text())["prefetch"]["mode"] == "thread"
 
 
-def _run_with_probe(tmp_path, name, monkeypatch, *, ahead, video=SAMPLE_VIDEO, params=None):
+def _run_with_probe(tmp_path, name, monkeypatch, *, ahead, video=SAMPLE_VIDEO, params=None, min_rest=0):
     """``analyze_video`` in a decoding process whose thread probe needs ``ahead`` frames attended ahead (0: it always
-    comes back to fewer threads; more than the probe's frames: never), on a machine that has 2 CPUs."""
+    comes back to fewer threads; more than the probe's frames: never) and ``min_rest`` frames after it, on a machine
+    that has 2 CPUs."""
     import pgv.video.ahead as ahead_module
 
     monkeypatch.setattr(ahead_module, "cpus", lambda: 2)
     monkeypatch.setattr(ahead_module, "THREAD_PROBE_AHEAD", ahead)
+    monkeypatch.setattr(ahead_module, "THREAD_PROBE_MIN_REST", min_rest)
     run_dir = tmp_path / name
     analyze_video(video, run_dir, params or AnalysisParams(end=60), prefetch="process")
     return run_dir, json.loads((run_dir / "run.json").read_text())
@@ -291,6 +293,17 @@ def test_the_decoding_process_comes_back_to_fewer_threads_and_the_run_is_the_sam
     assert (kept[1]["prefetch"]["decoder_threads_at_start"], kept[1]["prefetch"]["decoder_threads"]) == (2, 2)
     assert switched[1]["input"]["frames_decoded"] == 60 and switched[1]["counts"]["frames_analyzed"] == 60
     _same_runs(switched, kept)
+
+
+def test_a_video_too_short_to_repay_the_switch_keeps_its_threads(tmp_path, monkeypatch):
+    """60 frames, 40 after the probe: decoding the probe's 20 again would cost more than one thread saves."""
+    from pgv.video.ahead import THREAD_PROBE_FRAMES
+
+    short = _run_with_probe(tmp_path, "short", monkeypatch, ahead=0, min_rest=60 - THREAD_PROBE_FRAMES + 1)
+    assert (short[1]["prefetch"]["decoder_threads_at_start"], short[1]["prefetch"]["decoder_threads"]) == (2, 2)
+    just = _run_with_probe(tmp_path, "just", monkeypatch, ahead=0, min_rest=60 - THREAD_PROBE_FRAMES)
+    assert (just[1]["prefetch"]["decoder_threads_at_start"], just[1]["prefetch"]["decoder_threads"]) == (2, 1)
+    _same_runs(short, just)
 
 
 def test_the_thread_probe_keeps_the_numbering_of_a_damaged_video_and_of_a_stride(tmp_path, monkeypatch):

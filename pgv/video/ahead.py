@@ -25,6 +25,7 @@ __all__ = [
     "THREAD_PROBE_AHEAD",
     "THREAD_PROBE_FRAMES",
     "THREAD_PROBE_FROM",
+    "THREAD_PROBE_MIN_REST",
     "Ahead",
     "DecodeAhead",
     "cpus",
@@ -44,6 +45,12 @@ Ahead = tuple[int, float, Any, PreparedFrame]
 #: enough to take on the attention of at least ``THREAD_PROBE_AHEAD`` of them, decoding is the cheaper side and it
 #: starts again with :func:`decoder_threads` (one thread fewer: the analysis holds a CPU), skipping the frames sent.
 THREAD_PROBE_FROM, THREAD_PROBE_FRAMES, THREAD_PROBE_AHEAD = 5, 20, 5
+#: Frames that must be left to analyze after the probe for the switch to fewer threads to be made: decoding the
+#: probe's frames again costs ``THREAD_PROBE_FRAMES`` frames of decoding, and one thread saves 7–11% of a frame where
+#: it is the better choice (:func:`decoder_threads`), so it repays itself only over a few hundred frames. Measured
+#: (``analyze_video``, 10 alternating rounds, medians): the 100-frame 1374×900 render, which the probe switched in 6
+#: of 10 rounds, took 0.581 s keeping two threads against 0.637 s with the switch.
+THREAD_PROBE_MIN_REST = 200
 
 
 def cpus() -> int:
@@ -108,12 +115,18 @@ class DecodeAhead:
             yield f.index, f.time_s, None, prepared
             position += 1
             if (position == THREAD_PROBE_FRAMES and self.start_threads > decoder_threads()
-                    and ahead_in_probe >= THREAD_PROBE_AHEAD):
+                    and ahead_in_probe >= THREAD_PROBE_AHEAD and self._rest_repays_the_switch()):
                 # Decoding is the cheaper side: the same frames again with fewer threads, those sent skipped.
                 decoded.close()  # type: ignore[attr-defined]
                 self.probe_decode_s = source.decode_s
                 self.final_threads = source.decoder_threads = decoder_threads()
                 decoded = itertools.islice(source.yuv_frames(), THREAD_PROBE_FRAMES, None)
+
+    def _rest_repays_the_switch(self) -> bool:
+        """Whether at least ``THREAD_PROBE_MIN_REST`` frames follow the probe (the container's count; a video that
+        does not say is taken for a long one)."""
+        expected = self.source.expected_frames
+        return not expected or expected - THREAD_PROBE_FRAMES >= THREAD_PROBE_MIN_REST
 
     def finish(self) -> tuple[dict[str, Any], dict[str, float], int, dict[str, int]]:
         """The child's decode counters, stage times, frames attended and FFmpeg threads (the prefetcher's summary)."""
