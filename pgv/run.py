@@ -516,6 +516,9 @@ def _take_prefetch_summary(frames: Iterable[Ahead], source: VideoSource, analyze
     if not isinstance(frames, ForkPrefetcher):
         return {"mode": "thread" if isinstance(frames, Prefetcher) else "none", "frames_attended_ahead": 0}
     counters, child_timings, attended, threads = frames.summary
+    if threads["kernels"] != kernels.implementation():  # the frames it attended would not be this run's numbers
+        raise RuntimeError(f"the decoding process ran the {threads['kernels']} loops, the analysis the "
+                           f"{kernels.implementation()} ones")
     source.restore_counters(counters)
     analyzer.timings["prepare"] = child_timings["prepare"]
     for stage in ("attention", "superpixels"):  # the frames the child attended, with those attended here

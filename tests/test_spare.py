@@ -306,3 +306,39 @@ def test_ctrl_c_at_any_point_of_the_start_leaves_no_spare_behind(tmp_path, delay
     while _processes_naming(str(run_dir)) and time.monotonic() < deadline:
         time.sleep(0.05)
     assert _processes_naming(str(run_dir)) == []
+
+
+def test_the_spare_runs_the_compiled_loops_the_command_chose_after_it_forked(tmp_path):
+    """pgv.run reads PGV_KERNELS when the command imports it, after the spare has forked: the job carries the
+    choice, so the frames the spare attends are computed by the same implementation as the analysis's."""
+    out = _script(f"""
+        from pathlib import Path
+        assert start_spare(("av", "pgv.video.ahead"))
+        spare = forked._spare.pid
+        from pgv.perceptibility import kernels
+        from pgv.perceptibility.params import AnalysisParams
+        from pgv.run import analyze_video
+        kernels.select("numpy")  # what PGV_KERNELS=numpy makes pgv.run do at its import
+        analyze_video(Path({str(SAMPLE_VIDEO)!r}), Path({str(tmp_path / "run")!r}), AnalysisParams(end=40),
+                      prefetch="process")
+        manifest = json.loads(Path({str(tmp_path / "run" / "run.json")!r}).read_text())
+        print(json.dumps({{"kernels": manifest["kernels"], "started": manifest["prefetch"]["started"]}}))
+    """)
+    assert out == {"kernels": "numpy", "started": "at start-up"}
+
+
+def test_the_command_line_with_pgv_kernels_numpy_writes_the_numpy_tables(tmp_path):
+    from pgv.perceptibility import kernels
+    from pgv.perceptibility.params import AnalysisParams
+    from pgv.run import analyze_video
+
+    env = {**os.environ, "PGV_KERNELS": "numpy"}
+    done = subprocess.run([sys.executable, "-m", "pgv", "analyze", str(SAMPLE_VIDEO), "-o", str(tmp_path / "cli"),
+                           "--end", "80", "--quiet"], capture_output=True, text=True, timeout=120, env=env)
+    assert done.returncode == 0, done.stderr
+    manifest = json.loads((tmp_path / "cli" / "run.json").read_text())
+    assert manifest["kernels"] == "numpy" and manifest["prefetch"]["started"] == "at start-up"
+    with kernels.using("numpy"):
+        analyze_video(SAMPLE_VIDEO, tmp_path / "api", AnalysisParams(end=80), prefetch="none")
+    for table in sorted((tmp_path / "api").glob("segment_*/*.csv")):
+        assert (tmp_path / "cli" / table.relative_to(tmp_path / "api")).read_bytes() == table.read_bytes(), table

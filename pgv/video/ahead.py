@@ -16,6 +16,7 @@ import os
 from collections.abc import Iterator
 from typing import Any
 
+from pgv.perceptibility import kernels
 from pgv.perceptibility.pipeline import Analyzer, PreparedFrame
 from pgv.video.forked import ForkPrefetcher
 from pgv.video.source import VideoFrame, VideoSource
@@ -99,10 +100,14 @@ class DecodeAhead:
         self.attended = 0
         self.start_threads = self.final_threads = cpus()
         self.probe_decode_s = 0.0  # decoding of the probe frames, when they are decoded again
+        # The implementation of the compiled loops this process uses (PGV_KERNELS, kernels.using): the child uses the
+        # same, whether it was forked now or started before this process chose (a spare: pgv.video.forked).
+        self.kernels = kernels.implementation()
 
     def __call__(self) -> Iterator[Ahead]:
         source, analyzer, frames = self.source, self.analyzer, self.frames
         assert frames is not None
+        kernels.select(self.kernels)
         source.decoder_threads = self.start_threads
         decoded: Iterator[VideoFrame] = source.yuv_frames()
         position, ahead_in_probe = 0, 0
@@ -128,9 +133,10 @@ class DecodeAhead:
         expected = self.source.expected_frames
         return not expected or expected - THREAD_PROBE_FRAMES >= THREAD_PROBE_MIN_REST
 
-    def finish(self) -> tuple[dict[str, Any], dict[str, float], int, dict[str, int]]:
-        """The child's decode counters, stage times, frames attended and FFmpeg threads (the prefetcher's summary)."""
+    def finish(self) -> tuple[dict[str, Any], dict[str, float], int, dict[str, Any]]:
+        """The child's decode counters, stage times, frames attended, and its FFmpeg threads and compiled loops'
+        implementation (the prefetcher's summary)."""
         counters = self.source.counters()
         counters["decode_s"] += self.probe_decode_s
         return (counters, dict(self.analyzer.timings), self.attended,
-                {"start": self.start_threads, "final": self.final_threads})
+                {"start": self.start_threads, "final": self.final_threads, "kernels": kernels.implementation()})
