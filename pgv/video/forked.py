@@ -179,10 +179,14 @@ class ForkPrefetcher(Generic[T]):
             pid, read_fd = started
             os.close(read_fd)
             _kill(pid)
-            self.child_pid = None
-            if self._taken is not None:
-                self._taken.close()
-            self._taken = None
+            self._forget_child()
+
+    def _forget_child(self) -> None:
+        """The iteration's child is gone: no pid, and the shared count closed."""
+        self.child_pid = None
+        if self._taken is not None:
+            self._taken.close()
+        self._taken = None
 
     def __iter__(self) -> Iterator[T]:
         """Yield the items of ``produce()`` in order, made ahead in a child process."""
@@ -219,10 +223,7 @@ class ForkPrefetcher(Generic[T]):
                 os.close(read_fd)
             if not ended:  # stopped early: the child's work is not wanted
                 _kill(pid)
-            self.child_pid = None
-            if self._taken is not None:
-                self._taken.close()
-            self._taken = None
+            self._forget_child()
 
     def __getstate__(self) -> dict[str, Any]:
         """The prefetcher as a spare's job (:func:`start_spare`): everything but the iteration in progress."""
@@ -250,26 +251,16 @@ class ForkPrefetcher(Generic[T]):
         self._taken, self._sent = mmap.mmap(-1, _COUNT.size), 0
         read_fd, write_fd = os.pipe()
         _grow_pipe(write_fd, self.pipe_bytes)
-        import cv2
+        import cv2  # noqa: F401  (imported, so that the child is made with OpenCV at one thread: _fork)
 
-        threads = cv2.getNumThreads()
-        cv2.setNumThreads(CHILD_CV_THREADS)
-        pid = -1
         try:
-            with warnings.catch_warnings():
-                # Python >= 3.12 warns when a process with threads forks. The child touches no lock another thread
-                # may hold: it opens its own decoder, computes, writes to its pipe and leaves with os._exit.
-                warnings.simplefilter("ignore", DeprecationWarning)
-                pid = os.fork()
+            pid = _fork()
         except OSError as exc:  # out of processes or memory: the caller may decode another way
             os.close(read_fd)
             os.close(write_fd)
             self._taken.close()
             self._taken = None
             raise DecodingProcessLost(f"cannot start the decoding process ({exc.strerror or exc})") from None
-        finally:
-            if pid != 0:
-                cv2.setNumThreads(threads)
         if pid == 0:  # the child never returns from here
             self.child_pid = 0
             os.close(read_fd)
@@ -299,6 +290,32 @@ class ForkPrefetcher(Generic[T]):
             code = 1
         finally:
             os._exit(code)
+
+
+def _fork() -> int:
+    """``os.fork()``, with OpenCV (if this process has imported it) at ``CHILD_CV_THREADS`` threads for the fork and
+    back to its count in the parent after: the child never reconfigures a pool it copied (module docstring).
+
+    Raises
+    ------
+    OSError
+        As ``os.fork``.
+    """
+    cv2 = sys.modules.get("cv2")
+    threads = None if cv2 is None else cv2.getNumThreads()
+    if cv2 is not None:
+        cv2.setNumThreads(CHILD_CV_THREADS)
+    pid = -1
+    try:
+        with warnings.catch_warnings():
+            # Python >= 3.12 warns when a process with threads forks. The child touches no lock another thread
+            # may hold: it opens its own decoder, computes, writes to its pipe and leaves with os._exit.
+            warnings.simplefilter("ignore", DeprecationWarning)
+            pid = os.fork()
+    finally:
+        if pid != 0 and cv2 is not None:
+            cv2.setNumThreads(threads)
+    return pid
 
 
 class _Spare:
@@ -346,25 +363,18 @@ def start_spare(modules: Sequence[str] = ()) -> bool:
     _grow_pipe(job_w, _JOB_MAX_BYTES)
     items_r, items_w = os.pipe()
     _grow_pipe(items_w, DEFAULT_PIPE_BYTES)
-    cv2 = sys.modules.get("cv2")
-    threads = None if cv2 is None else cv2.getNumThreads()
-    if cv2 is not None:
-        cv2.setNumThreads(CHILD_CV_THREADS)
-    pid = -1
+    opencv_set = "cv2" in sys.modules  # then _fork gives the spare OpenCV at one thread
     try:
-        pid = os.fork()
+        pid = _fork()
     except OSError:
         for fd in (job_r, job_w, items_r, items_w):
             os.close(fd)
         taken.close()
         return False
-    finally:
-        if pid != 0 and cv2 is not None:
-            cv2.setNumThreads(threads)
     if pid == 0:
         os.close(job_w)
         os.close(items_r)
-        _serve(job_r, items_w, taken, modules, opencv_set=cv2 is not None)
+        _serve(job_r, items_w, taken, modules, opencv_set=opencv_set)
     os.close(job_r)
     os.close(items_w)
     _spare = _Spare(pid, job_w, items_r, taken)
