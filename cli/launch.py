@@ -37,9 +37,15 @@ def starts_spare(argv: Sequence[str]) -> bool:
 def main() -> None:
     """Run the ``pgv`` command line (:func:`pgv.cli.app.main`), the spare decoding process started first.
 
-    Ctrl-C before the command line handles it itself (while typer and the command's modules import) ends the
-    command as it does later: ``pgv: interrupted`` on stderr, exit 130, no traceback.
+    Ctrl-C while the command line's modules import is held until they are in, then ends the command as it does
+    later: ``pgv: interrupted`` on stderr, exit 130, no traceback. (A KeyboardInterrupt raised inside an import can
+    be swallowed by the import system's own callbacks, which print it and go on, or leave the process to die of
+    the signal; holding it avoids both.)
     """
+    import signal
+
+    held: list[int] = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: held.append(signum))
     try:
         from pgv.native_threads import one_thread_each
 
@@ -54,7 +60,11 @@ def main() -> None:
 
                 start_spare(SPARE_IMPORTS)
         from pgv.cli.app import main as run_command_line
-
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    try:
+        if held:
+            raise KeyboardInterrupt
         run_command_line()
     except KeyboardInterrupt:
         print("pgv: interrupted", file=sys.stderr)
