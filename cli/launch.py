@@ -14,7 +14,7 @@ import os
 import sys
 from collections.abc import Sequence
 
-__all__ = ["SPARE_IMPORTS", "main", "starts_spare"]
+__all__ = ["SPARE_IMPORTS", "forget_stale_interrupt", "main", "starts_spare"]
 
 #: What the spare decoding process imports while it waits for its job: the decoder, then everything the job's
 #: unpickling and first frame need (pgv.video.ahead brings the method and the video source; not the run's tables
@@ -69,3 +69,20 @@ def main() -> None:
     except KeyboardInterrupt:
         print("pgv: interrupted", file=sys.stderr)
         raise SystemExit(130) from None  # the exit handlers run: a spare is killed
+    finally:
+        forget_stale_interrupt()
+
+
+def forget_stale_interrupt() -> None:
+    """Clear CPython's record of an unhandled KeyboardInterrupt, so that the exit status is the command's own.
+
+    CPython 3.11-3.13 record a KeyboardInterrupt that leaves an ``exec`` or ``eval`` of source text as unhandled
+    even when a caller catches it (``run_eval_code_obj``, Python/pythonrun.c), and under ``python -m`` the
+    interpreter then ends by SIGINT whatever status the program chose (``Py_RunMain``, Modules/main.c). dataclasses
+    and namedtuple build their methods that way, so a Ctrl-C while a command imports a module could end
+    ``python -m pgv`` killed by the signal after it printed ``pgv: interrupted`` (the console script ``pgv`` was not
+    affected: its SystemExit ends the interpreter directly). pgv's entry point handles every KeyboardInterrupt, so
+    the record is stale by the time :func:`main` returns; evaluating source text clears it (the next evaluation
+    starts by clearing it), and does nothing on versions that keep no such record.
+    """
+    exec("None", {})  # clears the record (see above); no name is read or bound

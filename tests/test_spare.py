@@ -282,25 +282,49 @@ def test_a_failed_analysis_leaves_no_spare_behind(tmp_path):
     assert _processes_naming(str(bad)) == []  # the spare (the same command line) was killed and reaped
 
 
+def _children(pid: int) -> list[int]:
+    """The processes whose parent is ``pid`` (Linux ``/proc``)."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                stat = (entry / "stat").read_text()
+            except OSError:
+                continue
+            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:  # the field after the state: the parent's pid
+                found.append(int(entry.name))
+    return found
+
+
 @pytest.mark.skipif(not Path("/proc/self/cmdline").exists(), reason="needs Linux /proc")
-@pytest.mark.parametrize("delay_s", [0.05, 0.2, 0.4])
-def test_ctrl_c_at_any_point_of_the_start_leaves_no_spare_behind(tmp_path, delay_s):
-    """Ctrl-C while the command imports, sets up or has just started: the command ends with one line (from the
-    entry point on: pgv.cli.launch), and so does its spare (which ignores Ctrl-C itself: the command kills it at
-    exit, or it sees the end of its job pipe)."""
+@pytest.mark.parametrize("moment", ["at once", "as the spare is forked", "0.2 s after the spare is forked"])
+def test_ctrl_c_at_any_point_of_the_start_leaves_no_spare_behind(tmp_path, moment):
+    """Ctrl-C while the interpreter starts, while the command imports (the spare has just been forked: the entry
+    point, pgv.cli.launch, holds the signal until the modules are in) or once it runs: no spare is left behind, and
+    from the entry point on the command ends with one line and status 130 (or 0 if it finished first). The moments
+    are observed, not timed, so that a loaded machine does not move them (a fixed delay could fall in the
+    interpreter's own start-up, where no code of pgv's runs yet)."""
     import signal
     import time
 
-    run_dir = tmp_path / f"run-{delay_s}"
+    run_dir = tmp_path / "run"
     proc = subprocess.Popen([sys.executable, "-m", "pgv", "analyze", str(SAMPLE_VIDEO), "-o", str(run_dir), "--quiet"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(delay_s)
+    if moment == "at once":
+        time.sleep(0.05)
+    else:
+        deadline = time.monotonic() + 30.0
+        while not _children(proc.pid) and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.002)
+        assert proc.poll() is not None or _children(proc.pid), "no spare was forked"
+        if moment.startswith("0.2 s"):
+            time.sleep(0.2)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
-    if delay_s >= 0.2:  # past the interpreter's own start-up (site), where no code of pgv's runs yet
+    if moment != "at once":
         assert "Traceback" not in err
         lines = err.strip().splitlines()
-        assert proc.returncode == 0 or (proc.returncode == 130 and len(lines) == 1), err
+        assert proc.returncode == 0 or (proc.returncode == 130 and len(lines) == 1), (proc.returncode, err)
         assert proc.returncode == 0 or (lines[0].startswith("pgv: ") and "interrupted" in lines[0]), err
     deadline = time.monotonic() + 5.0  # a spare still importing sees the end of its job pipe when it is done
     while _processes_naming(str(run_dir)) and time.monotonic() < deadline:
