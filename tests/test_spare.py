@@ -130,12 +130,15 @@ def test_a_job_the_spare_cannot_load_goes_to_a_forked_child():
     assert not _exists(out["spare"])
 
 
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs Linux /proc")
 def test_a_spare_that_died_before_its_job_is_replaced_by_a_forked_child():
     out = _script("""
         start_spare(())
         spare = forked._spare.pid
         os.kill(spare, signal.SIGKILL)
-        time.sleep(0.2)
+        deadline = time.monotonic() + 30  # until it has died (a zombie: its pipes closed), however loaded the host
+        while open(f"/proc/{spare}/stat").read().rsplit(")", 1)[1].split()[0] != "Z" and time.monotonic() < deadline:
+            time.sleep(0.01)
         print(json.dumps({"spare": spare, "run": run(prefetcher(30))}))
     """)
     assert out["run"]["n"] == 30 and out["run"]["pids"] != [out["spare"]] and not out["run"]["from_spare"]
