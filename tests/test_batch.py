@@ -132,7 +132,7 @@ def test_good_dives_complete_and_the_corrupt_one_fails_alone(first):
     assert "Traceback" not in result.stderr
 
 
-def test_a_rerun_redoes_the_failed_video_and_skips_complete_runs_quickly(rerun):
+def test_a_rerun_redoes_the_failed_video_and_skips_complete_runs_quickly(rerun, monkeypatch):
     archive, out = rerun
     before = manifest_times(out)
     result = batch(archive, "--out", out)
@@ -141,15 +141,17 @@ def test_a_rerun_redoes_the_failed_video_and_skips_complete_runs_quickly(rerun):
     assert manifest_times(out) == before
 
     (archive / "2024" / "broken.mp4").unlink()
-    start = time.perf_counter()
+
+    def no_worker(*args, **kwargs):
+        raise AssertionError("a worker was started for a batch with nothing to do")
+
+    monkeypatch.setattr("pgv.batch.local._Worker", no_worker)  # skipping is reading manifests and hashing videos
     result = batch(archive, "--out", out, "--json")
-    elapsed = time.perf_counter() - start
     assert result.exit_code == 0, result.output
     report = json.loads(result.stdout)
     assert report["counts"] == {"complete": 0, "skipped": 3, "failed": 0, "interrupted": 0}
     assert [v["video"] for v in report["videos"]] == GOOD and report["summary"] == str(out / "batch_summary.csv")
     assert manifest_times(out) == before
-    assert elapsed < 3.0  # no worker is started: the manifests are read and the videos hashed, nothing more
 
 
 def test_force_redoes_every_video(rerun):
