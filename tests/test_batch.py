@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 
 import pytest
+from processes import default_sigint
 from typer.testing import CliRunner
 
 import pgv.batch.plan as batch_module
@@ -275,7 +276,8 @@ def run_statuses(out):
 
 def start_batch(archive, out, *args):
     command = [sys.executable, "-m", "pgv", "batch", str(archive), "--out", str(out), "--jobs", "1", *args]
-    return subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=default_sigint)  # it is stopped by SIGINT
 
 
 def test_an_interrupted_batch_keeps_finished_runs_and_resumes(tmp_path, dives):

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from processes import exists
 
 from pgv.errors import InputError
 from pgv.perceptibility.params import AnalysisParams
@@ -21,15 +22,6 @@ from pgv.video.forked import DecodingProcessLost, ForkPrefetcher, fork_available
 SAMPLE_VIDEO = Path(__file__).resolve().parents[1] / "sample_data" / "reef_approach.mp4"
 
 pytestmark = pytest.mark.skipif(not fork_available(), reason="needs os.fork")
-
-
-def _exists(pid):
-    """Whether ``pid`` is a process (a zombie counts: it was not reaped)."""
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    return True
 
 
 def test_items_arrive_in_order_with_the_childs_summary_and_the_child_is_reaped():
@@ -47,7 +39,7 @@ def test_items_arrive_in_order_with_the_childs_summary_and_the_child_is_reaped()
     assert child != os.getpid() and {pid for _, pid, _ in got} == {child}
     assert prefetcher.summary == {"pid": child, "n": 200}
     assert state["pid"] is None  # produce ran in the child only
-    assert not _exists(child)
+    assert not exists(child)
     assert prefetcher.child_pid is None and prefetcher.wait_s >= 0
 
 
@@ -121,7 +113,7 @@ def test_a_child_that_sends_nothing_for_too_long_is_stopped():
         for pid in prefetcher:
             state["pid"] = pid
     assert time.monotonic() - t0 < 10
-    assert not _exists(state["pid"])
+    assert not exists(state["pid"])
 
 
 @pytest.mark.parametrize("how", ["break", "exception"])
@@ -135,7 +127,7 @@ def test_stopping_early_kills_and_reaps_the_child(how):
                 if how == "exception":
                     raise KeyboardInterrupt
                 break
-    assert pid is not None and not _exists(pid)
+    assert pid is not None and not exists(pid)
 
 
 def test_the_child_ignores_ctrl_c_which_the_parent_handles():
@@ -325,17 +317,17 @@ def test_a_started_child_makes_items_before_the_iteration_and_cancel_stops_it():
     prefetcher = ForkPrefetcher(lambda: ((i, os.getpid()) for i in range(50)), finish=lambda: "done")
     prefetcher.start()
     child = prefetcher.child_pid
-    assert child is not None and _exists(child)
+    assert child is not None and exists(child)
     prefetcher.start()  # already started: the same child
     assert prefetcher.child_pid == child
     got = list(prefetcher)
     assert [i for i, _ in got] == list(range(50)) and {p for _, p in got} == {child}
-    assert prefetcher.summary == "done" and not _exists(child)
+    assert prefetcher.summary == "done" and not exists(child)
     prefetcher.cancel()  # nothing started: a no-op
     prefetcher.start()
     child = prefetcher.child_pid
     prefetcher.cancel()
-    assert prefetcher.child_pid is None and not _exists(child)
+    assert prefetcher.child_pid is None and not exists(child)
     assert [i for i, _ in prefetcher] == list(range(50))  # iterable again after a cancel
 
 
@@ -355,5 +347,5 @@ def test_a_run_refused_after_its_decoding_process_started_leaves_no_process(tmp_
     before = {p.name: p.read_bytes() for p in (tmp_path / "run").rglob("*.csv")}
     with pytest.raises(InputError, match="already holds a run"):
         analyze_video(SAMPLE_VIDEO, tmp_path / "run", params, prefetch="process")
-    assert len(children) == 2 and not any(_exists(pid) for pid in children)
+    assert len(children) == 2 and not any(exists(pid) for pid in children)
     assert {p.name: p.read_bytes() for p in (tmp_path / "run").rglob("*.csv")} == before

@@ -20,6 +20,7 @@ from pathlib import Path
 
 import pytest
 from corpus import check_run_folder
+from processes import default_sigint
 from typer.testing import CliRunner
 
 from pgv.cli.app import app
@@ -59,17 +60,11 @@ def tables_of(run: Path) -> dict[str, bytes]:
     return {p.relative_to(run).as_posix(): p.read_bytes() for p in sorted(run.glob("segment_*/*.csv"))}
 
 
-def _default_sigint() -> None:
-    # A child inherits an ignored SIGINT (a test run started in the background of a script) and Python then keeps
-    # ignoring it; restore the default so that the child's Python turns SIGINT into KeyboardInterrupt.
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
-
-
 def start_and_catch_mid_run(video: Path, run: Path, *flags: str) -> subprocess.Popen[str]:
     """Start ``python -m pgv analyze VIDEO --out RUN FLAGS``; return once it is running and has written rows."""
     proc = subprocess.Popen(
         [sys.executable, "-m", "pgv", "analyze", str(video), "--out", str(run), *flags],
-        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, preexec_fn=_default_sigint,
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, preexec_fn=default_sigint,
     )
     deadline = time.monotonic() + PATIENCE_S
     while time.monotonic() < deadline:

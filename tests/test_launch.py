@@ -14,9 +14,11 @@ import pytest
 
 _PROBE = textwrap.dedent(
     """\
-    import sys
+    import signal, sys
     import pgv.cli.app as app
     from pgv.cli import launch
+
+    signal.signal(signal.SIGINT, signal.default_int_handler)  # even if this test run started with SIGINT ignored
 
     def through_exec():  # Ctrl-C while an exec of source text runs (dataclasses and namedtuple build methods so)
         exec("import os, signal\\nos.kill(os.getpid(), signal.SIGINT)\\nfor _ in range(100000): pass")

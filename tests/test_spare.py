@@ -13,6 +13,7 @@ import textwrap
 from pathlib import Path
 
 import pytest
+from processes import children, default_sigint, exists, processes_naming
 
 from pgv.cli.launch import starts_spare
 from pgv.video.forked import fork_available
@@ -61,14 +62,6 @@ def _script(body: str, *, timeout: float = 60) -> dict:
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
-def _exists(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    return True
-
-
 def test_the_spare_runs_the_first_job_and_a_forked_child_the_next():
     out = _script("""
         assert start_spare(())
@@ -82,7 +75,7 @@ def test_the_spare_runs_the_first_job_and_a_forked_child_the_next():
     assert first["n"] == 300 and 0 < first["lead"] < 300  # the shared count reaches the spare: lead() works there
     assert second["n"] == 50 and not second["from_spare"]
     assert second["pids"] != [out["spare"]] and out["parent"] not in second["pids"] and out["left"]
-    assert not _exists(out["spare"])
+    assert not exists(out["spare"])
 
 
 def test_a_job_that_does_not_pickle_goes_to_a_forked_child_and_the_spare_waits_for_the_next():
@@ -127,7 +120,7 @@ def test_a_job_the_spare_cannot_load_goes_to_a_forked_child():
     later = out["later"]
     assert later["n"] == 40 and later["pids"] != [out["spare"]] and not later["from_spare"]
     assert later["summary"] == {"pid": later["pids"][0]}
-    assert not _exists(out["spare"])
+    assert not exists(out["spare"])
 
 
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs Linux /proc")
@@ -142,7 +135,7 @@ def test_a_spare_that_died_before_its_job_is_replaced_by_a_forked_child():
         print(json.dumps({"spare": spare, "run": run(prefetcher(30))}))
     """)
     assert out["run"]["n"] == 30 and out["run"]["pids"] != [out["spare"]] and not out["run"]["from_spare"]
-    assert not _exists(out["spare"])
+    assert not exists(out["spare"])
 
 
 def test_a_spare_that_dies_during_its_job_is_a_lost_decoding_process():
@@ -157,7 +150,7 @@ def test_a_spare_that_dies_during_its_job_is_a_lost_decoding_process():
         print(json.dumps({"spare": spare, "error": error}))
     """)
     assert out["error"] == "the decoding process ended unexpectedly (exit status 7)"
-    assert not _exists(out["spare"])
+    assert not exists(out["spare"])
 
 
 def test_an_unused_spare_is_killed_at_exit_and_does_not_hold_the_commands_output():
@@ -168,7 +161,7 @@ def test_an_unused_spare_is_killed_at_exit_and_does_not_hold_the_commands_output
         assert not start_spare(())  # one at a time
         print(json.dumps({"spare": forked._spare.pid}))
     """)
-    assert not _exists(out["spare"])
+    assert not exists(out["spare"])
 
 
 def test_a_spare_forked_after_opencv_runs_it_at_one_thread_and_leaves_the_commands_count():
@@ -257,19 +250,6 @@ def test_the_command_line_analyzes_with_the_spare_and_writes_what_a_forked_child
     assert manifest["results"] == api["results"] and manifest["counts"] == api["counts"]
 
 
-def _processes_naming(text: str) -> list[int]:
-    """Processes whose command line contains ``text`` (Linux ``/proc``)."""
-    found = []
-    for entry in Path("/proc").iterdir():
-        if entry.name.isdigit():
-            try:
-                if text.encode() in (entry / "cmdline").read_bytes():
-                    found.append(int(entry.name))
-            except OSError:
-                continue
-    return found
-
-
 @pytest.mark.skipif(not Path("/proc/self/cmdline").exists(), reason="needs Linux /proc")
 def test_a_failed_analysis_leaves_no_spare_behind(tmp_path):
     bad = tmp_path / "bad.mp4"
@@ -282,21 +262,7 @@ def test_a_failed_analysis_leaves_no_spare_behind(tmp_path):
         "(not a video, a damaged file, or an unknown codec)"
     ]
     assert not (tmp_path / "run").exists()
-    assert _processes_naming(str(bad)) == []  # the spare (the same command line) was killed and reaped
-
-
-def _children(pid: int) -> list[int]:
-    """The processes whose parent is ``pid`` (Linux ``/proc``)."""
-    found = []
-    for entry in Path("/proc").iterdir():
-        if entry.name.isdigit():
-            try:
-                stat = (entry / "stat").read_text()
-            except OSError:
-                continue
-            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:  # the field after the state: the parent's pid
-                found.append(int(entry.name))
-    return found
+    assert processes_naming(str(bad)) == []  # the spare (the same command line) was killed and reaped
 
 
 @pytest.mark.skipif(not Path("/proc/self/cmdline").exists(), reason="needs Linux /proc")
@@ -312,14 +278,14 @@ def test_ctrl_c_at_any_point_of_the_start_leaves_no_spare_behind(tmp_path, momen
 
     run_dir = tmp_path / "run"
     proc = subprocess.Popen([sys.executable, "-m", "pgv", "analyze", str(SAMPLE_VIDEO), "-o", str(run_dir), "--quiet"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=default_sigint)
     if moment == "at once":
         time.sleep(0.05)
     else:
         deadline = time.monotonic() + 30.0
-        while not _children(proc.pid) and proc.poll() is None and time.monotonic() < deadline:
+        while not children(proc.pid) and proc.poll() is None and time.monotonic() < deadline:
             time.sleep(0.002)
-        assert proc.poll() is not None or _children(proc.pid), "no spare was forked"
+        assert proc.poll() is not None or children(proc.pid), "no spare was forked"
         if moment.startswith("0.2 s"):
             time.sleep(0.2)
     proc.send_signal(signal.SIGINT)
@@ -330,9 +296,9 @@ def test_ctrl_c_at_any_point_of_the_start_leaves_no_spare_behind(tmp_path, momen
         assert proc.returncode == 0 or (proc.returncode == 130 and len(lines) == 1), (proc.returncode, err)
         assert proc.returncode == 0 or (lines[0].startswith("pgv: ") and "interrupted" in lines[0]), err
     deadline = time.monotonic() + 5.0  # a spare still importing sees the end of its job pipe when it is done
-    while _processes_naming(str(run_dir)) and time.monotonic() < deadline:
+    while processes_naming(str(run_dir)) and time.monotonic() < deadline:
         time.sleep(0.05)
-    assert _processes_naming(str(run_dir)) == []
+    assert processes_naming(str(run_dir)) == []
 
 
 def test_the_spare_runs_the_compiled_loops_the_command_chose_after_it_forked(tmp_path):
