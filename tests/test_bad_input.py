@@ -111,6 +111,17 @@ def test_directory(corpus, tmp_path, capfd):
     assert not (tmp_path / "run").exists()
 
 
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="needs named pipes")
+def test_named_pipe(tmp_path, capfd):
+    """A named pipe called like a video is refused at once (it would be read once at most, and never hashed)."""
+    video = tmp_path / "stream.mp4"
+    os.mkfifo(video)
+    code, err = analyze(capfd, video, "--out", tmp_path / "run")
+    message = f"pgv: error: {video} is not a regular file (a pipe, socket or device), not a video file"
+    assert (code, err) == (1, [message])
+    assert not (tmp_path / "run").exists()
+
+
 def test_empty_file(corpus, tmp_path, capfd):
     video = corpus["empty"]
     assert analyze(capfd, video, "--out", tmp_path / "run") == (1, [f"pgv: error: video {video} is an empty file"])

@@ -146,8 +146,8 @@ class VideoSource:
     Raises
     ------
     InputError
-        If the file is missing, is a directory, cannot be read, is empty, cannot be opened as a video (a message
-        that says so when the file is truncated) or has no decodable frame.
+        If the file is missing, is a directory or not a regular file (a pipe), cannot be read, is empty, cannot be
+        opened as a video (a message that says so when the file is truncated) or has no decodable frame.
     ValueError
         If ``start``, ``end`` or ``stride`` are out of range.
 
@@ -199,6 +199,8 @@ class VideoSource:
             raise InputError(f"video not found: {self.path}")
         if self.path.is_dir():
             raise InputError(f"{self.path} is a directory, not a video file")
+        if not self.path.is_file():  # a named pipe, a socket, a device: read once at most, and never hashed
+            raise InputError(f"{self.path} is not a regular file (a pipe, socket or device), not a video file")
         if not os.access(self.path, os.R_OK):
             raise InputError(f"cannot read video {self.path}: permission denied")
         if self.path.stat().st_size == 0:
