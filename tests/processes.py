@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import os
 import signal
+from collections.abc import Iterator
 from pathlib import Path
 
 
@@ -28,28 +29,22 @@ def exists(pid: int) -> bool:
     return True
 
 
+def _each_process(name: str) -> Iterator[tuple[int, bytes]]:
+    """``(pid, contents of /proc/PID/NAME)`` for every process still there when it is read (Linux ``/proc``)."""
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                yield int(entry.name), (entry / name).read_bytes()
+            except OSError:  # gone meanwhile
+                continue
+
+
 def processes_naming(text: str) -> list[int]:
     """Processes whose command line contains ``text`` (Linux ``/proc``)."""
-    found = []
-    for entry in Path("/proc").iterdir():
-        if entry.name.isdigit():
-            try:
-                if text.encode() in (entry / "cmdline").read_bytes():
-                    found.append(int(entry.name))
-            except OSError:
-                continue
-    return found
+    return [pid for pid, cmdline in _each_process("cmdline") if text.encode() in cmdline]
 
 
-def children(pid: int) -> list[int]:
-    """The processes whose parent is ``pid`` (Linux ``/proc``)."""
-    found = []
-    for entry in Path("/proc").iterdir():
-        if entry.name.isdigit():
-            try:
-                stat = (entry / "stat").read_text()
-            except OSError:
-                continue
-            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:  # the field after the state: the parent's pid
-                found.append(int(entry.name))
-    return found
+def children(parent: int) -> list[int]:
+    """The processes whose parent is ``parent`` (Linux ``/proc``)."""
+    # /proc/PID/stat: "pid (name) state ppid ...": the parent's pid is the field after the state
+    return [pid for pid, stat in _each_process("stat") if int(stat.rsplit(b")", 1)[1].split()[1]) == parent]
