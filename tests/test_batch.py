@@ -13,7 +13,7 @@ import time
 from pathlib import Path
 
 import pytest
-from processes import default_sigint
+from processes import children, default_sigint
 from typer.testing import CliRunner
 
 import pgv.batch.plan as batch_module
@@ -304,14 +304,13 @@ def test_an_interrupted_batch_keeps_finished_runs_and_resumes(tmp_path, dives):
     assert statuses(out) == {name: "skipped" if name in done else "complete" for name in names}
 
 
-@pytest.mark.skipif(not Path(f"/proc/{os.getpid()}/task/{os.getpid()}/children").exists(), reason="needs Linux /proc")
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs Linux /proc")
 def test_a_worker_that_dies_fails_only_its_video(tmp_path, dives):
     archive = make_archive(tmp_path / "archive", dives, dict.fromkeys(["d1.mp4", "d2.mp4", "d3.mp4"], "longer"))
     out = tmp_path / "out"
     proc = start_batch(archive, out)
     wait_for(lambda: "running" in run_statuses(out).values(), proc)
-    children = Path(f"/proc/{proc.pid}/task/{proc.pid}/children").read_text().split()
-    (worker,) = [int(c) for c in children if b"spawn_main" in Path(f"/proc/{c}/cmdline").read_bytes()]
+    (worker,) = [c for c in children(proc.pid) if b"spawn_main" in Path(f"/proc/{c}/cmdline").read_bytes()]
     os.kill(worker, signal.SIGKILL)
     _, stderr = proc.communicate(timeout=60)
     assert proc.returncode == 1, stderr
